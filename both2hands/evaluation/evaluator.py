@@ -115,8 +115,18 @@ class HandMotionEvaluator:
         return embeddings
 
     def embed_motions(self, motions: Sequence[Motion]) -> torch.Tensor:
-        """Return unit motion embeddings ``(clips, embed_dim)`` of motions (of their hands)."""
-        return self.embed_features([features.retrieval for features in self.features(motions)])
+        """Return unit motion embeddings ``(clips, embed_dim)`` of motions (of their hands).
+
+        Features are computed one batch at a time, so memory stays bounded for any number of
+        motions.
+        """
+        order = sorted(range(len(motions)), key=lambda index: motions[index].num_frames)
+        embeddings = torch.empty(len(motions), self.config.embed_dim)
+        for start in range(0, len(order), _BATCH):
+            rows = order[start : start + _BATCH]
+            features = self.features([motions[row] for row in rows])
+            embeddings[rows] = self.embed_features([f.retrieval for f in features])
+        return embeddings
 
     @torch.inference_mode()
     def embed_texts(self, texts: Sequence[str]) -> torch.Tensor:

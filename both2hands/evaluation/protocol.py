@@ -59,6 +59,7 @@ if TYPE_CHECKING:
 __all__ = ["METRICS", "ROWS", "ProtocolConfig", "ProtocolResult", "format_table", "run_protocol"]
 
 ROWS = ("real", *GENERATED_ROWS)
+_MM_SAMPLES_PER_CHUNK = 300  # MultiModality samples generated and embedded at a time
 METRICS = (
     "r_precision_top1", "r_precision_top2", "r_precision_top3", "fid", "mm_dist", "diversity",
     "multimodality", "l2", "fhd", "mpjre_deg", "gesture_accuracy", "mpjre_6d_x57", "fhd_diversity",
@@ -285,21 +286,30 @@ def _generate(
 def _multimodality(
     context: _Context, texts: list[str], rng: np.random.Generator
 ) -> dict[str, float]:
-    """Return each generated row's MultiModality over ``mm_conditions`` random conditions."""
+    """Return each generated row's MultiModality over ``mm_conditions`` random conditions.
+
+    Conditions are generated a few at a time and only their embeddings are kept, so memory does
+    not grow with ``mm_conditions × mm_samples``.
+    """
     config, clips = context.config, context.split.clips
     chosen = rng.choice(len(clips), size=min(config.mm_conditions, len(clips)), replace=False)
-    samples = _generate(context, texts, chosen, config.mm_samples, int(rng.integers(2**31)))
-    result = {}
-    for row in GENERATED_ROWS:
-        motions = [
-            clips[k].with_hands(pose)
-            for k, poses in zip(chosen, samples[row], strict=True)
-            for pose in poses
-        ]
-        embedded = context.evaluator.embed_motions(motions)
-        grouped = embedded.unflatten(0, (len(chosen), config.mm_samples))
-        result[row] = multimodality(grouped, rng, config.mm_pairs)
-    return result
+    per_chunk = max(1, _MM_SAMPLES_PER_CHUNK // config.mm_samples)
+    embedded: dict[str, list[torch.Tensor]] = {row: [] for row in GENERATED_ROWS}
+    for first in range(0, len(chosen), per_chunk):
+        part = chosen[first : first + per_chunk]
+        samples = _generate(context, texts, part, config.mm_samples, int(rng.integers(2**31)))
+        for row in GENERATED_ROWS:
+            motions = [
+                clips[k].with_hands(pose)
+                for k, poses in zip(part, samples[row], strict=True)
+                for pose in poses
+            ]
+            embeddings = context.evaluator.embed_motions(motions)
+            embedded[row].append(embeddings.unflatten(0, (len(part), config.mm_samples)))
+    return {
+        row: multimodality(torch.cat(parts), rng, config.mm_pairs)
+        for row, parts in embedded.items()
+    }
 
 
 def _replicate(
