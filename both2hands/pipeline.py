@@ -285,7 +285,8 @@ class Both2HandsPipeline:
         clock = time.perf_counter()
         text_embedding = None
         if text is not None:
-            text_embedding = self.text_encoder.encode([text]).to(self.device)
+            text_denoiser = self.model.networks["text_denoiser"]
+            text_embedding = text_denoiser.encode_text(self.text_encoder, [text]).to(self.device)
         timings["encode"] = time.perf_counter() - clock
 
         clock = time.perf_counter()
@@ -360,7 +361,7 @@ class Both2HandsPipeline:
         batch = count * num_samples
         body = body.repeat_interleave(num_samples, dim=0)
         networks, stats = self.model.networks, self.model.stats
-        texts = None if text is None else text.expand(batch, -1)
+        texts = None if text is None else text.expand(batch, *text.shape[1:])
         samples = sample_branches(
             self.diffusion,
             (batch, frames, 30, 9),

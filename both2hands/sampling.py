@@ -46,7 +46,7 @@ def _guided(
     both = denoiser(
         sample.repeat(2, 1, 1, 1),
         timestep,
-        text=text.repeat(2, 1),
+        text=text.repeat(2, *([1] * (text.dim() - 1))),
         padding_mask=mask,
         drop_text=drop.to(sample.device),
     )
@@ -77,7 +77,8 @@ def sample_branches(
         shape: ``(batch, frames, 30, 9)`` of each branch's sample.
         body_denoiser, body: the body-to-hand denoiser and its normalised condition ``C_B``
             ``(batch, frames, 22, 9)``; pass neither to skip the branch.
-        text_denoiser, text: the text-to-hand denoiser and the text embeddings ``(batch, dim)``.
+        text_denoiser, text: the text-to-hand denoiser and its text input
+            (``HandDenoiser.encode_text``: ``(batch, dim)``, or ``(batch, 1 + L, dim)`` with tokens).
         sampler, num_steps: ``"ddpm"`` (paper: 1000 ancestral steps), ``"ddim"`` or ``"dpm"``.
         guidance: classifier-free guidance scale of the text branch (1 = the paper).
         clamp: clamp each x0 prediction to ``[-clamp, clamp]`` (the official code clamps to 1 on

@@ -272,7 +272,9 @@ def _generate(
     config = context.config
     return generate_rows(
         context.model,
-        context.model_text_encoder.encode([texts[k] for k in rows]),
+        context.model.networks["text_denoiser"].encode_text(
+            context.model_text_encoder, [texts[k] for k in rows]
+        ),
         [Condition(context.split.clips[k], texts[k]) for k in rows],
         num_samples=samples,
         sampler=config.sampler,

@@ -3,6 +3,9 @@
 Body-to-hand (eq. 5): each frame token embeds ``cat(X_B^t, C_B)``, the noisy global hands next to
 the clean global body. Text-to-hand (eq. 9): frame tokens embed the noisy local hands ``x_T^t``
 and the text embedding is added to the timestep embedding, forming one prefix token (MDM).
+Beyond the paper, a text denoiser with ``text_tokens > 0`` also attends to the text encoder's
+per-token features (appended to the sequence as extra tokens), so that it can bind words such
+as "left" and "fist" to each other instead of reading them from one pooled vector.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -16,6 +19,7 @@ from einops import rearrange
 from torch import nn
 
 from both2hands.models.layers import SinusoidalPositionalEncoding, TimestepEmbedding
+from both2hands.text.base import token_padding_mask
 
 __all__ = ["DenoiserConfig", "HandDenoiser"]
 
@@ -30,6 +34,8 @@ class DenoiserConfig:
     """Joints of the clean body condition concatenated per frame (22 for the body branch, 0 for none)."""
     text_dim: int = 0
     """Width of the text embedding added to the timestep token (0 for no text condition)."""
+    text_tokens: int = 0
+    """Per-token text features the denoiser attends to (0: the pooled embedding only, as the paper)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -43,6 +49,11 @@ class DenoiserConfig:
         if self.latent_dim % self.num_heads:
             raise ValueError(
                 f"latent_dim {self.latent_dim} is not divisible by num_heads {self.num_heads}."
+            )
+        if self.text_tokens < 0 or (self.text_tokens and not self.text_dim):
+            raise ValueError(
+                f"text_tokens must be 0, or positive for a text denoiser (text_dim > 0), got "
+                f"text_tokens={self.text_tokens} with text_dim={self.text_dim}."
             )
         if not 0.0 <= self.condition_dropout < 1.0:
             raise ValueError(f"condition_dropout must be in [0, 1), got {self.condition_dropout}.")
@@ -67,6 +78,14 @@ class HandDenoiser(nn.Module):
             # ``set_text_statistics``; saved with the weights.
             self.register_buffer("text_shift", torch.zeros(config.text_dim))
             self.register_buffer("text_scale", torch.ones(config.text_dim))
+        if config.text_tokens:
+            self.token_norm = nn.LayerNorm(config.text_dim)
+            self.token_projection = nn.Linear(config.text_dim, config.latent_dim)
+            self.token_positions = SinusoidalPositionalEncoding(
+                config.latent_dim, config.text_tokens
+            )
+            # Tells word tokens from frame tokens (whose positions share the same sinusoids).
+            self.token_type = nn.Parameter(torch.zeros(config.latent_dim))
         self.positional_encoding = SinusoidalPositionalEncoding(
             config.latent_dim, config.max_frames + 1
         )
@@ -93,11 +112,31 @@ class HandDenoiser(nn.Module):
         """Return whether the denoiser takes a text condition."""
         return self.config.text_dim > 0
 
-    @torch.no_grad()
-    def set_text_statistics(self, embeddings: torch.Tensor) -> None:
-        """Standardise text inputs with the mean and std of ``embeddings`` ``(texts, text_dim)``."""
+    @property
+    def uses_text_tokens(self) -> bool:
+        """Return whether the text input is ``encode_tokens`` output ``(batch, 1 + L, dim)``."""
+        return self.config.text_tokens > 0
+
+    def encode_text(self, encoder, texts: list[str]) -> torch.Tensor:
+        """Return the text input this denoiser takes for ``texts``, computed by ``encoder``."""
         if not self.uses_text:
             raise ValueError("This denoiser takes no text.")
+        if self.uses_text_tokens:
+            return encoder.encode_tokens(texts, self.config.text_tokens)
+        return encoder.encode(texts)
+
+    @torch.no_grad()
+    def set_text_statistics(self, embeddings: torch.Tensor) -> None:
+        """Standardise text inputs with the mean and std of ``embeddings`` ``(texts, text_dim)``.
+
+        For a token denoiser, ``embeddings`` may be its ``(texts, 1 + L, dim)`` input; the
+        statistics are those of the sentence embeddings (row 0).
+        """
+        if not self.uses_text:
+            raise ValueError("This denoiser takes no text.")
+        if embeddings.dim() == 3:
+            embeddings = embeddings[:, 0]
+        embeddings = embeddings.float()
         self.text_shift.copy_(embeddings.mean(0))
         self.text_scale.copy_(embeddings.std(0, unbiased=False).clamp_min(1e-4))
         self.null_text.copy_(embeddings.mean(0))
@@ -117,7 +156,8 @@ class HandDenoiser(nn.Module):
             noisy_hands: ``(batch, frames, 30, 9)`` hands at noise level ``timesteps``.
             timesteps: ``(batch,)`` integer diffusion steps.
             body: ``(batch, frames, 22, 9)`` clean global body ``C_B`` (body-conditioned form).
-            text: ``(batch, text_dim)`` sentence embeddings (text-conditioned form).
+            text: ``(batch, text_dim)`` sentence embeddings (text-conditioned form); with
+                ``text_tokens``, ``(batch, 1 + text_tokens, text_dim)`` from ``encode_tokens``.
             padding_mask: ``(batch, frames)`` True where a frame is padding.
             drop_text: ``(batch,)`` True where the text is replaced by the learned null embedding
                 (classifier-free guidance); by default sampled with ``condition_dropout`` in
@@ -132,19 +172,53 @@ class HandDenoiser(nn.Module):
                 )
             tokens = torch.cat((tokens, rearrange(body, "b t j f -> b t (j f)")), dim=-1)
         prefix = self.timestep_embedding(timesteps.expand(batch))
+        words = None
         if self.uses_text:
             if text is None:
                 raise ValueError("This denoiser is text-conditioned: pass text (batch, text_dim).")
             if drop_text is None and self.training and self.config.condition_dropout > 0:
                 drop_text = torch.rand(batch, device=text.device) < self.config.condition_dropout
+            if self.uses_text_tokens:
+                text, words = self._split_text(text)
+            elif text.dim() != 2:
+                raise ValueError(
+                    f"This denoiser takes sentence embeddings (batch, {self.config.text_dim}), got "
+                    f"text of shape {tuple(text.shape)}."
+                )
             if drop_text is not None:
                 text = torch.where(drop_text[:, None], self.null_text.to(text.dtype), text)
             prefix = prefix + self.text_projection((text - self.text_shift) / self.text_scale)
+        frames = tokens.shape[1]
         sequence = torch.cat((prefix[:, None], self.input_embedding(tokens)), dim=1)
         sequence = self.positional_encoding(sequence)
         mask = None
         if padding_mask is not None:
             mask = torch.cat((padding_mask.new_zeros(batch, 1), padding_mask), dim=1)
+        if words is not None:
+            word_features, word_padding = words
+            if drop_text is not None:  # a dropped text hides its words too
+                word_padding = word_padding | drop_text[:, None]
+            if mask is None:
+                mask = word_padding.new_zeros(batch, frames + 1)
+            sequence = torch.cat((sequence, word_features), dim=1)
+            mask = torch.cat((mask, word_padding), dim=1)
         hidden = self.transformer(sequence, src_key_padding_mask=mask)
-        output = self.output(hidden[:, 1:])
+        output = self.output(hidden[:, 1 : 1 + frames])
         return rearrange(output, "b t (j f) -> b t j f", j=self.config.hand_joints)
+
+    def _split_text(
+        self, text: torch.Tensor
+    ) -> tuple[torch.Tensor, tuple[torch.Tensor, torch.Tensor]]:
+        """Return the sentence embedding and the embedded word tokens with their padding mask."""
+        expected = (1 + self.config.text_tokens, self.config.text_dim)
+        if text.dim() != 3 or tuple(text.shape[1:]) != expected:
+            raise ValueError(
+                f"This denoiser attends to {self.config.text_tokens} text tokens: pass text of shape "
+                f"(batch, {expected[0]}, {expected[1]}) from encode_tokens, got {tuple(text.shape)}."
+            )
+        padding = token_padding_mask(text)
+        # Only the longest text of the batch needs computing (token rows are left-aligned).
+        length = max(int((~padding).sum(1).max()), 1)
+        words = self.token_projection(self.token_norm(text[:, 1 : 1 + length].float()))
+        words = self.token_positions(words.to(text.dtype)) + self.token_type.to(text.dtype)
+        return text[:, 0], (words, padding[:, :length])

@@ -4,7 +4,8 @@ Training sees the same few thousand sentences every epoch; ``CachedTextEncoder``
 them once (``prefill`` before the first epoch, with a progress bar) and answers later calls from
 memory. The cache saves to one ``.safetensors`` file: the ``(texts, dim)`` tensor ``embeddings`` and,
 in the header metadata, the texts and the encoder spec as JSON. Loading it for an encoder whose spec
-differs raises ``TextEncoderMismatchError``.
+differs raises ``TextEncoderMismatchError``. ``encode_tokens`` results are remembered too (per text
+and length), in memory only.
 """
 
 from __future__ import annotations
@@ -39,6 +40,7 @@ class CachedTextEncoder:
     def __init__(self, encoder: TextEncoder) -> None:
         self.encoder = encoder
         self._embeddings: dict[str, torch.Tensor] = {}
+        self._tokens: dict[tuple[str, int], torch.Tensor] = {}
 
     @property
     def name(self) -> str:
@@ -84,6 +86,21 @@ class CachedTextEncoder:
         if new_texts:
             self._add(new_texts, texts)
         return torch.stack([self._embeddings[text] for text in texts])
+
+    def encode_tokens(self, texts: Sequence[str], length: int) -> torch.Tensor:
+        """Return the wrapped encoder's ``encode_tokens`` output, encoding only new texts."""
+        texts = validate_texts(texts)
+        new_texts = list(dict.fromkeys(t for t in texts if (t, length) not in self._tokens))
+        if new_texts:
+            try:
+                features = self.encoder.encode_tokens(new_texts, length)
+            except TextTooLongError as error:
+                index = texts.index(new_texts[error.index])
+                raise TextTooLongError(index, error.tokens, error.limit) from None
+            for text, rows in zip(new_texts, features, strict=True):
+                self._tokens[text, length] = rows
+                self._embeddings.setdefault(text, rows[0])
+        return torch.stack([self._tokens[text, length] for text in texts])
 
     def prefill(
         self, texts: Iterable[str], *, batch_size: int = 256, show_progress: bool = True

@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
+from torch import nn
 
 from both2hands.text.base import DEFAULT_BATCH_SIZE, BatchedTextEncoder
 from both2hands.text.errors import (
@@ -94,6 +95,7 @@ class OpenClipTextEncoder(BatchedTextEncoder):
         super().__init__(truncate=truncate, batch_size=batch_size)
         self._device = torch.device(device)
         self._tower = tower.eval().requires_grad_(False).to(self._device)
+        self._tower.output_tokens = True  # forward returns (pooled, per-token features)
         self._tokenizer = _bpe_tokenizer()
         self.dim = int(tower.output_dim)
         self.max_tokens = int(tower.context_length)
@@ -106,15 +108,24 @@ class OpenClipTextEncoder(BatchedTextEncoder):
         start, end = self._tokenizer.sot_token_id, self._tokenizer.eot_token_id
         return [[start, *self._tokenizer.encode(text), end] for text in texts]
 
-    def _embed(self, token_ids: list[list[int]]) -> torch.Tensor:
+    def _forward(self, token_ids: list[list[int]]) -> tuple[torch.Tensor, torch.Tensor]:
         if self._causal_mask is None:
-            return self._tower(self._padded(token_ids, self.max_tokens))
-        length = max(map(len, token_ids))
-        self._tower.attn_mask = self._causal_mask[:length, :length]
-        try:
-            return self._tower(self._padded(token_ids, length))
-        finally:
-            self._tower.attn_mask = self._causal_mask
+            pooled, tokens = self._tower(self._padded(token_ids, self.max_tokens))
+        else:
+            length = max(map(len, token_ids))
+            self._tower.attn_mask = self._causal_mask[:length, :length]
+            try:
+                pooled, tokens = self._tower(self._padded(token_ids, length))
+            finally:
+                self._tower.attn_mask = self._causal_mask
+        # The tower's per-token outputs are ``width`` wide; its projection maps them to ``dim``
+        # as it maps the pooled token.
+        projection = self._tower.text_projection
+        if isinstance(projection, nn.Linear):
+            tokens = projection(tokens)
+        elif projection is not None:
+            tokens = tokens @ projection
+        return pooled, tokens
 
     def _padded(self, token_ids: list[list[int]], length: int) -> torch.Tensor:
         """Return the ``(batch, length)`` token ids on the tower's device, zero-padded (CLIP's pad)."""

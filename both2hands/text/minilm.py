@@ -67,13 +67,14 @@ class MiniLmTextEncoder(BatchedTextEncoder):
         # verbose=False: the length check is ours; no warning for texts past BERT's 512 positions.
         return self._tokenizer(texts, add_special_tokens=True, verbose=False)["input_ids"]
 
-    def _embed(self, token_ids: list[list[int]]) -> torch.Tensor:
+    def _forward(self, token_ids: list[list[int]]) -> tuple[torch.Tensor, torch.Tensor]:
         padded = self._tokenizer.pad({"input_ids": token_ids}, return_tensors="pt")
         mask = padded["attention_mask"].to(self._device)
         features = self._model(input_ids=padded["input_ids"].to(self._device), attention_mask=mask)
-        weights = mask.unsqueeze(-1).to(features.last_hidden_state.dtype)
-        summed = (features.last_hidden_state * weights).sum(dim=1)
-        return summed / weights.sum(dim=1).clamp(min=1e-9)
+        tokens = features.last_hidden_state
+        weights = mask.unsqueeze(-1).to(tokens.dtype)
+        pooled = (tokens * weights).sum(dim=1) / weights.sum(dim=1).clamp(min=1e-9)
+        return pooled, tokens
 
 
 def _model_folder() -> Path:

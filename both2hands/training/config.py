@@ -67,6 +67,15 @@ class TrainConfig:
     """Steps training both denoisers jointly."""
     stage2_steps: int = 500
     """Steps training the blender on the frozen denoisers' outputs."""
+    stage2_inputs: Literal["single_step", "sampled"] = "single_step"
+    """What the blender trains on: ``"single_step"`` x0 predictions of the frozen denoisers from
+    noised ground truth at random timesteps (official code), or ``"sampled"``: the branches' full
+    samples, with the inference sampler, of ``stage2_windows`` training windows drawn once
+    (what the blender sees at inference; see ``both2hands.training.stage2_inputs``)."""
+    stage2_windows: int = 2048
+    """Training windows sampled for ``stage2_inputs: sampled``."""
+    stage2_sampler: str = "dpm"
+    """Sampler (``ddpm``, ``ddim``, ``dpm``) of ``stage2_inputs: sampled``, default steps."""
     seed: int = 0
     mixed_precision: Literal["no", "bf16"] = "no"
     log_every: int = 10
@@ -76,6 +85,16 @@ class TrainConfig:
     def __post_init__(self) -> None:
         if self.stage1_steps < 0 or self.stage2_steps < 0:
             raise ValueError("stage1_steps and stage2_steps must be non-negative.")
+        if self.stage2_inputs not in ("single_step", "sampled"):
+            raise ValueError(
+                f"stage2_inputs must be 'single_step' or 'sampled', got {self.stage2_inputs!r}."
+            )
+        if self.stage2_sampler not in ("ddpm", "ddim", "dpm"):
+            raise ValueError(
+                f"stage2_sampler must be 'ddpm', 'ddim' or 'dpm', got {self.stage2_sampler!r}."
+            )
+        if self.stage2_windows < 1:
+            raise ValueError(f"stage2_windows must be positive, got {self.stage2_windows}.")
         if self.blend_loss.mode not in ("paper", "ground_truth"):
             raise ValueError(
                 f"blend_loss.mode must be 'paper' or 'ground_truth', got {self.blend_loss.mode!r}."

@@ -1,7 +1,8 @@
 """The two-stage BOTH2Hands training loop on ``accelerate``.
 
 Stage 1 trains the body-to-hand and text-to-hand denoisers jointly; stage 2 freezes them (their
-EMA weights) and trains the blender on their single-step x0 predictions (official code). One
+EMA weights) and trains the blender on their single-step x0 predictions (official code) or, with
+``stage2_inputs: sampled``, on their full samples of a fixed set of windows. One
 process on a CPU, or several through ``torchrun`` / ``accelerate launch``: each step draws one
 global batch from a generator seeded by ``(seed, step)`` and every process takes its share, so
 the run is the same whatever the number of processes, and a resumed run continues exactly where
@@ -13,6 +14,7 @@ Run folder::
     metrics.jsonl       one line per logged step
     state/              accelerate state (weights, optimisers, EMA, RNG, step) for resume
     model/              the exported model folder (EMA weights), what from_pretrained loads
+    stage2_inputs.safetensors   the sampled branch outputs (``stage2_inputs: sampled``)
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ from __future__ import annotations
 import json
 import time
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import torch
@@ -40,6 +42,7 @@ from both2hands.motion import Motion
 from both2hands.training.config import TrainConfig
 from both2hands.training.data import FeatureBank
 from both2hands.training.objectives import NoiseDraw, Stage1Objective, Stage2Objective
+from both2hands.training.stage2_inputs import SampledBranchOutputs, sample_branch_outputs
 
 __all__ = ["train"]
 
@@ -97,6 +100,8 @@ class _Run:
     diffusion: MotionDiffusion
     skeleton: Skeleton
     output: Path
+    sampled: SampledBranchOutputs | None = None
+    """Stage-2 branch outputs (``stage2_inputs: sampled``), once built."""
 
 
 def _load_motions(config: TrainConfig) -> list[Motion]:
@@ -117,23 +122,86 @@ def _encode_texts(config: TrainConfig, texts: list[str], show_progress: bool) ->
             f"text encoder {encoder.name!r} gives {encoder.dim}-d embeddings but "
             f"model.text_denoiser.text_dim is {config.model.text_denoiser.text_dim}."
         )
-    encoder.prefill(texts, show_progress=show_progress)
-    return encoder.encode(texts)
+    tokens = config.model.text_denoiser.text_tokens
+    if not tokens:
+        encoder.prefill(texts, show_progress=show_progress)
+        return encoder.encode(texts)
+    # Per-token features are large ((texts, 1 + tokens, dim)): kept once, in float16, instead of
+    # in a cache; the distinct texts are encoded once each.
+    table = torch.empty(len(texts), 1 + tokens, encoder.dim, dtype=torch.float16)
+    chunk = 256
+    with tqdm(
+        total=len(texts), desc="encoding texts", unit="text", disable=not show_progress
+    ) as bar:
+        for start in range(0, len(texts), chunk):
+            part = texts[start : start + chunk]
+            table[start : start + len(part)] = encoder.encoder.encode_tokens(part, tokens).half()
+            bar.update(len(part))
+    return table
 
 
 def _global_draw(run: _Run, step: int, stage: int) -> tuple:
-    """Return this process's share of the step's global batch, text embeddings and noise."""
+    """Return this process's share of the step's global batch, text inputs, noise and (with
+    sampled stage-2 inputs) branch outputs."""
     generator = torch.Generator().manual_seed(run.config.seed * 1_000_003 + step)
-    indices = torch.randint(0, len(run.bank), (run.config.optim.batch_size,), generator=generator)
-    batch = run.bank.batch(indices, generator=generator)
+    sampled = run.sampled if stage == 2 else None
+    size = run.config.optim.batch_size
+    branches = None
+    if sampled is None:
+        indices = torch.randint(0, len(run.bank), (size,), generator=generator)
+        batch = run.bank.batch(indices, generator=generator)
+    else:
+        rows = torch.randint(0, len(sampled), (size,), generator=generator)
+        batch = run.bank.batch(sampled.windows[rows], generator=generator)
+        batch = replace(batch, text_index=sampled.text_index[rows])
+        branches = (sampled.hands_body[rows], sampled.hands_text[rows])
     drop = run.config.model.text_denoiser.condition_dropout if stage == 1 else 0.0
     draw = NoiseDraw.draw(batch, run.diffusion, drop, generator)
     accelerator = run.accelerator
     share = slice(accelerator.process_index, None, accelerator.num_processes)
     local_batch = type(batch)(*(getattr(batch, name)[share] for name in batch.__dataclass_fields__))
     device = accelerator.device
-    text = run.text_table[local_batch.text_index].to(device)
-    return local_batch.to(device), text, draw.slice(share).to(device)
+    text = run.text_table[local_batch.text_index].to(device, torch.float32)
+    if branches is not None:
+        branches = tuple(hands[share].to(device, torch.float32) for hands in branches)
+    return local_batch.to(device), text, draw.slice(share).to(device), branches
+
+
+def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
+    """Return the sampled stage-2 inputs: loaded from the run folder, or sampled and saved there.
+
+    The main process samples them (on the frozen EMA denoisers); the others load its file.
+    """
+    config = run.config
+    path = run.output / "stage2_inputs.safetensors"
+    key = {
+        "seed": config.seed,
+        "windows": config.stage2_windows,
+        "sampler": config.stage2_sampler,
+        "stage1_steps": config.stage1_steps,
+        "bank_windows": len(run.bank),
+    }
+    accelerator = run.accelerator
+    if accelerator.is_main_process and SampledBranchOutputs.load(path, key) is None:
+        sampled = sample_branch_outputs(
+            run.bank,
+            run.text_table,
+            (run.body_denoiser, run.text_denoiser),
+            run.diffusion,
+            run.skeleton,
+            count=config.stage2_windows,
+            sampler=config.stage2_sampler,
+            num_steps=None,
+            seed=config.seed * 1_000_003 + 2,
+            device=accelerator.device,
+            show_progress=show_progress,
+        )
+        sampled.save(path, key)
+    accelerator.wait_for_everyone()
+    loaded = SampledBranchOutputs.load(path, key)
+    if loaded is None:
+        raise RuntimeError(f"{path}: the stage-2 inputs could not be read back after sampling.")
+    return loaded
 
 
 def _export(run: _Run, ema_denoisers: EMAModel, ema_blender: EMAModel, stage: int) -> None:
@@ -286,6 +354,8 @@ def train(
         if stage == 2 and not frozen:
             _freeze_denoisers(run, ema_denoisers)
             frozen = True
+            if config.stage2_inputs == "sampled":
+                run.sampled = _stage2_inputs(run, show_progress and accelerator.is_main_process)
         objective, optimizer, schedule = (
             (stage1, optimizer1, schedule1) if stage == 1 else (stage2, optimizer2, schedule2)
         )
@@ -293,9 +363,12 @@ def train(
         if stage == 2:
             run.body_denoiser.eval()
             run.text_denoiser.eval()
-        batch, text, draw = _global_draw(run, step, stage)
+        batch, text, draw, branches = _global_draw(run, step, stage)
         with accelerator.autocast():
-            losses = objective(batch, text, draw)
+            if branches is None:
+                losses = objective(batch, text, draw)
+            else:
+                losses = objective(batch, text, draw, branch_outputs=branches)
         accelerator.backward(losses["loss"])
         params = denoiser_params if stage == 1 else list(run.blender.parameters())
         if optim.grad_clip:

@@ -143,15 +143,26 @@ class Stage2Objective(nn.Module):
         self.loss_config = loss
 
     def forward(
-        self, batch: FeatureBatch, text: torch.Tensor, draw: NoiseDraw
+        self,
+        batch: FeatureBatch,
+        text: torch.Tensor,
+        draw: NoiseDraw,
+        branch_outputs: tuple[torch.Tensor, torch.Tensor] | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Return ``{"loss", "loss_blend_body", "loss_blend_text", "loss_blend_truth"}``."""
-        body_denoiser, text_denoiser = self._denoisers
-        with torch.no_grad():
-            hands_body, hands_local = _denoise_both(
-                body_denoiser, text_denoiser, self.diffusion, batch, text, draw
-            )
-            hands_text = project_normalized(hands_local, batch.body, self.stats, self.skeleton)
+        """Return ``{"loss", "loss_blend_body", "loss_blend_text", "loss_blend_truth"}``.
+
+        ``branch_outputs`` are precomputed ``(X_B, X_T)`` (``stage2_inputs: sampled``); without
+        them the frozen denoisers' single-step predictions under ``draw`` are used.
+        """
+        if branch_outputs is not None:
+            hands_body, hands_text = (hands.to(batch.body.dtype) for hands in branch_outputs)
+        else:
+            body_denoiser, text_denoiser = self._denoisers
+            with torch.no_grad():
+                hands_body, hands_local = _denoise_both(
+                    body_denoiser, text_denoiser, self.diffusion, batch, text, draw
+                )
+                hands_text = project_normalized(hands_local, batch.body, self.stats, self.skeleton)
         blended = self.blender(hands_body, hands_text, padding_mask=batch.padding)
         to_body = masked_l1(blended, hands_body, batch.padding)
         to_text = masked_l1(blended, hands_text, batch.padding)
