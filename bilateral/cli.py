@@ -1,12 +1,92 @@
-"""The ``bilateral`` command line (bilateral hand disentanglement). Commands arrive with the model."""
+"""The ``bilateral`` command line: ``train``, ``predict`` and ``evaluate``. The only parser here.
+
+Bad input ends with one line ``bilateral COMMAND: error: ...`` and exit status 2, never a
+traceback.
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from bilateral import __version__
+
+EXIT_USAGE = 2
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one line, exit status 2."""
+
+
+def _cmd_train(args: argparse.Namespace) -> None:
+    from dataclasses import replace
+
+    from bilateral.config import load_bilateral_train_config
+    from bilateral.training import train
+
+    config = load_bilateral_train_config(args.config)
+    if args.output_dir is not None:
+        config = replace(config, output_dir=str(args.output_dir))
+    model = train(config, resume=not args.no_resume, show_progress=not args.quiet)
+    print(f"wrote {model}")
+
+
+def _output_paths(out: Path, count: int) -> list[Path]:
+    if count == 1:
+        return [out]
+    return [out.with_name(f"{out.stem}_{index:03d}{out.suffix}") for index in range(count)]
+
+
+def _cmd_predict(args: argparse.Namespace) -> None:
+    from bilateral.checkpoint import load_bilateral_model
+    from both2hands.motion import load_motion, save_amass
+
+    if args.out.suffix != ".npz":
+        raise CommandError(
+            f"--out {args.out}: the output is an AMASS .npz; use a name ending in .npz."
+        )
+    if args.num_samples < 1:
+        raise CommandError(f"--num-samples must be at least 1, got {args.num_samples}.")
+    if not args.out.parent.is_dir():
+        raise CommandError(f"--out {args.out}: the folder {args.out.parent} does not exist.")
+    motion = load_motion(args.body)
+    if motion.num_frames < 2:
+        raise CommandError(f"--body {args.body}: has {motion.num_frames} frame; need at least 2.")
+    model = load_bilateral_model(args.checkpoint)
+    poses = model.hand_poses(motion, num_samples=args.num_samples, seed=args.seed)
+    for path, hands in zip(_output_paths(args.out, args.num_samples), poses, strict=True):
+        save_amass(path, motion.with_hands(hands))
+        print(f"wrote {path}")
+
+
+def _cmd_evaluate(args: argparse.Namespace) -> None:
+    from bilateral.metrics import evaluate_model, format_results
+    from both2hands.motion.io import atomic_write
+
+    if args.replications < 1:
+        raise CommandError(f"--replications must be at least 1, got {args.replications}.")
+    if not (Path(args.data) / "manifest.json").is_file():
+        raise CommandError(
+            f"--data {args.data}: not a synthetic dataset folder (no manifest.json)."
+        )
+    results = evaluate_model(
+        args.checkpoint,
+        args.data,
+        split=args.split,
+        replications=args.replications,
+        max_clips=args.max_clips,
+        evaluator_dir=args.evaluator,
+        seed=args.seed,
+    )
+    print(format_results(results))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        with atomic_write(args.out) as handle:
+            handle.write((json.dumps(results, indent=2) + "\n").encode())
+        print(f"wrote {args.out}")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,16 +96,51 @@ def build_parser() -> argparse.ArgumentParser:
         description="Bilateral hand disentanglement (Qi et al., CVPR 2023): hands from upper-body motion.",
     )
     parser.add_argument("--version", action="version", version=f"bilateral {__version__}")
-    parser.add_subparsers(dest="command", metavar="COMMAND")
+    commands = parser.add_subparsers(dest="command", metavar="COMMAND")
+
+    train = commands.add_parser("train", help="train stage one, then stage two (PSS)")
+    train.add_argument("--config", required=True, type=Path, help="YAML recipe")
+    train.add_argument("--output-dir", type=Path, help="run folder (default: the config's)")
+    train.add_argument("--no-resume", action="store_true", help="ignore a saved state")
+    train.add_argument("--quiet", action="store_true", help="no progress bar")
+    train.set_defaults(handler=_cmd_train)
+
+    predict = commands.add_parser("predict", help="hands for a body motion (AMASS in, AMASS out)")
+    predict.add_argument("--body", required=True, help="AMASS .npz, FILE.p#INDEX or DIR#INDEX")
+    predict.add_argument(
+        "--out", required=True, type=Path, help="output .npz (K samples: NAME_000.npz, ...)"
+    )
+    predict.add_argument("--num-samples", type=int, default=1, help="samples (default 1)")
+    predict.add_argument("--checkpoint", help="model folder (default: the shipped model)")
+    predict.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
+    predict.set_defaults(handler=_cmd_predict)
+
+    evaluate = commands.add_parser("evaluate", help="L2, FHD, MPJRE and Diversity on a split")
+    evaluate.add_argument("--checkpoint", help="model folder (default: the shipped model)")
+    evaluate.add_argument("--data", required=True, help="synthetic dataset folder")
+    evaluate.add_argument("--split", default="test", help="evaluated split (default test)")
+    evaluate.add_argument("--replications", type=int, default=3, help="repetitions (default 3)")
+    evaluate.add_argument("--max-clips", type=int, help="only the split's first clips")
+    evaluate.add_argument("--evaluator", help="FHD evaluator folder (default: shipped)")
+    evaluate.add_argument("--seed", type=int, default=0)
+    evaluate.add_argument("--out", type=Path, help="write the results as JSON here")
+    evaluate.set_defaults(handler=_cmd_evaluate)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; with no command, print the help and return 0."""
+    """Run the command line; return the exit status (0 success, 2 bad input)."""
     parser = build_parser()
     args = parser.parse_args(argv)
     if args.command is None:
         parser.print_help()
+        return 0
+    try:
+        args.handler(args)
+    except (CommandError, FileNotFoundError, ValueError, OSError, KeyError) as error:
+        message = error.args[0] if isinstance(error, KeyError) and error.args else error
+        print(f"bilateral {args.command}: error: {message}", file=sys.stderr)
+        return EXIT_USAGE
     return 0
 
 

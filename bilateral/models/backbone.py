@@ -1,0 +1,179 @@
+"""Stage one: hands ``(batch, frames, 90)`` from the upper body ``(batch, frames, 24)``.
+
+``BilateralHandNetwork`` is the paper's full model (Fig. 2, stage one): body encoder → Bilateral
+Hand Disentanglement (one MLP per hand) → SRM and TMM per hand → hand transformers whose keys and
+values the body-specific transformer's queries attend (3 MHA) → merged two-hand MLP → decoder
+(3 MHA) → one output layer per hand. ``BaselineHandNetwork`` is Table 4's baseline. Inputs and
+outputs are standardised (``BilateralStats``).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import nn
+
+from bilateral.config import StageOneConfig
+from bilateral.data import BODY_DIM, HAND_DIM, SINGLE_HAND_DIM
+from bilateral.models.memory import SpatialResidualMemory, TemporalMotionMemory
+from both2hands.models.layers import SinusoidalPositionalEncoding
+
+__all__ = ["BaselineHandNetwork", "BilateralHandNetwork", "StageOneOutput", "build_stage_one"]
+
+HANDS = ("left", "right")
+
+
+@dataclass(frozen=True)
+class StageOneOutput:
+    """What stage one predicts.
+
+    Attributes:
+        hands: standardised two-hand axis-angle ``(batch, frames, 90)``, left then right.
+        single_hand_features: ``F_SH`` ``(batch, frames, 2, dim)`` right after disentanglement
+            (what ``L_dis`` constrains), or None for the baseline.
+    """
+
+    hands: torch.Tensor
+    single_hand_features: torch.Tensor | None
+
+
+def _mlp(input_dim: int, dim: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(input_dim, dim), nn.GELU(), nn.Linear(dim, dim))
+
+
+def _encoder(config: StageOneConfig, layers: int) -> nn.TransformerEncoder:
+    layer = nn.TransformerEncoderLayer(
+        config.dim, config.heads, config.ff_dim, config.dropout, batch_first=True, norm_first=True
+    )
+    return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
+
+
+class _CrossAttention(nn.Module):
+    """One MHA block: queries ``(batch, frames, dim)`` attend keys/values of another stream."""
+
+    def __init__(self, config: StageOneConfig) -> None:
+        super().__init__()
+        self.norm_query = nn.LayerNorm(config.dim)
+        self.norm_context = nn.LayerNorm(config.dim)
+        self.attention = nn.MultiheadAttention(
+            config.dim, config.heads, dropout=config.dropout, batch_first=True
+        )
+        self.norm_ff = nn.LayerNorm(config.dim)
+        self.feed_forward = nn.Sequential(
+            nn.Linear(config.dim, config.ff_dim),
+            nn.GELU(),
+            nn.Dropout(config.dropout),
+            nn.Linear(config.ff_dim, config.dim),
+        )
+
+    def forward(self, query: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """Return the updated queries ``(batch, frames, dim)``."""
+        context = self.norm_context(context)
+        attended, _ = self.attention(self.norm_query(query), context, context, need_weights=False)
+        query = query + attended
+        return query + self.feed_forward(self.norm_ff(query))
+
+
+class _HandBranch(nn.Module):
+    """One hand transformer and the body→hand cross-attention stack over it (3 MHA)."""
+
+    def __init__(self, config: StageOneConfig) -> None:
+        super().__init__()
+        self.hand_transformer = _encoder(config, config.hand_layers)
+        self.cross = nn.ModuleList(_CrossAttention(config) for _ in range(config.cross_layers))
+
+    def forward(self, body_queries: torch.Tensor, hand: torch.Tensor) -> torch.Tensor:
+        """Return body queries ``(batch, frames, dim)`` that attended this hand's features."""
+        keys_values = self.hand_transformer(hand)
+        query = body_queries
+        for block in self.cross:
+            query = block(query, keys_values)
+        return query
+
+
+class BilateralHandNetwork(nn.Module):
+    """The full stage-one network; every component follows a switch of ``StageOneConfig``."""
+
+    def __init__(self, config: StageOneConfig, frames: int = 64) -> None:
+        super().__init__()
+        self.config = config
+        dim = config.dim
+        self.body_encoder = _mlp(BODY_DIM, dim)
+        self.positions = SinusoidalPositionalEncoding(dim)
+        self.disentangle = nn.ModuleList(_mlp(dim, dim) for _ in HANDS)
+        memory = dict(momentum=config.memory_momentum, temperature=config.memory_temperature)
+        self.srm = (
+            nn.ModuleList(SpatialResidualMemory(dim, config.srm_slots, **memory) for _ in HANDS)
+            if config.srm
+            else None
+        )
+        self.tmm = (
+            nn.ModuleList(
+                TemporalMotionMemory(dim, frames, config.tmm_slots, **memory) for _ in HANDS
+            )
+            if config.tmm
+            else None
+        )
+        self.body_transformer = _encoder(config, config.body_layers)
+        first = _HandBranch(config)
+        self.hand_branches = nn.ModuleList(
+            [first, first] if config.shared_hand_weights else [first, _HandBranch(config)]
+        )
+        self.merge = _mlp(2 * dim, dim)
+        decoder_layer = nn.TransformerDecoderLayer(
+            dim, config.heads, config.ff_dim, config.dropout, batch_first=True, norm_first=True
+        )
+        self.decoder = nn.TransformerDecoder(decoder_layer, config.decoder_layers)
+        self.output_layers = nn.ModuleList(nn.Linear(dim, SINGLE_HAND_DIM) for _ in HANDS)
+
+    def _memories(self, hand: torch.Tensor, body: torch.Tensor, side: int) -> torch.Tensor:
+        modules = [self.srm[side] if self.srm is not None else None]
+        modules.append(self.tmm[side] if self.tmm is not None else None)
+        if self.config.tmm_before_srm:
+            modules.reverse()
+        for module in modules:
+            if module is not None:
+                hand = module(hand, body)
+        return hand
+
+    def forward(self, body: torch.Tensor) -> StageOneOutput:
+        """Return the hands of standardised upper-body windows ``(batch, frames, 24)``."""
+        body_features = self.body_encoder(body)  # F_B
+        single = torch.stack([mlp(body_features) for mlp in self.disentangle], dim=2)  # F_SH
+        body_queries = self.body_transformer(self.positions(body_features))
+        branches = []
+        for side, branch in enumerate(self.hand_branches):
+            hand = self._memories(single[:, :, side], body_features, side)
+            branches.append(branch(body_queries, self.positions(hand)))
+        merged = self.merge(torch.cat(branches, dim=-1))
+        decoded = self.decoder(merged, body_queries)
+        hands = torch.cat([layer(decoded) for layer in self.output_layers], dim=-1)
+        return StageOneOutput(hands=hands, single_hand_features=single)
+
+
+class BaselineHandNetwork(nn.Module):
+    """Table 4's baseline: body encoder → transformer encoder → output layer, no hand branches.
+
+    Its depth is the full model's ``body_layers + decoder_layers`` self-attention layers.
+    """
+
+    def __init__(self, config: StageOneConfig, frames: int = 64) -> None:
+        super().__init__()
+        self.config = config
+        self.body_encoder = _mlp(BODY_DIM, config.dim)
+        self.positions = SinusoidalPositionalEncoding(config.dim)
+        self.transformer = _encoder(config, config.body_layers + config.decoder_layers)
+        self.output_layer = nn.Linear(config.dim, HAND_DIM)
+
+    def forward(self, body: torch.Tensor) -> StageOneOutput:
+        """Return the hands of standardised upper-body windows ``(batch, frames, 24)``."""
+        features = self.transformer(self.positions(self.body_encoder(body)))
+        return StageOneOutput(hands=self.output_layer(features), single_hand_features=None)
+
+
+def build_stage_one(config: StageOneConfig, frames: int = 64) -> nn.Module:
+    """Return the stage-one network ``config.variant`` names."""
+    if config.variant == "baseline":
+        return BaselineHandNetwork(config, frames)
+    return BilateralHandNetwork(config, frames)

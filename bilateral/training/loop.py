@@ -1,0 +1,268 @@
+"""The bilateral training loop on ``accelerate``: four phases, one global step counter.
+
+Phases, in order: ``autoencoders`` (single-hand and perceptual autoencoders on frames),
+``stage_one`` (generator and discriminator on 64-frame windows, autoencoders frozen),
+``prototypes`` (one pass of momentum updates building the PSS prototype memory) and
+``stage_two`` (PSS sampling header and generator on frames). Each step draws its batch from a
+generator seeded by ``(seed, step)`` and every process takes its share, so a resumed run repeats
+what the interrupted one would have done.
+
+Run folder::
+
+    config.yaml      the resolved BilateralTrainConfig
+    metrics.jsonl    one line per logged step
+    state/           accelerate state (weights, optimisers, memory banks, RNG) and progress.json
+    model/           the exported model folder, what ``load_bilateral_model`` reads
+"""
+
+from __future__ import annotations
+
+import copy
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+import yaml
+from accelerate import Accelerator
+from tqdm.auto import tqdm
+
+from bilateral.checkpoint import save_bilateral_model
+from bilateral.config import BilateralTrainConfig
+from bilateral.data import BilateralStats, WindowBank
+from bilateral.model import BilateralModel, build_networks
+from bilateral.models import MotionDiscriminator
+from bilateral.training.objectives import (
+    AutoencoderObjective,
+    StageOneObjective,
+    StageTwoObjective,
+)
+from both2hands.config import config_to_dict
+from both2hands.motion import Motion
+
+__all__ = ["PHASES", "train"]
+
+PHASES = ("autoencoders", "stage_one", "stage_two")
+_PROGRESS_FILE = "progress.json"
+
+
+@dataclass
+class _Data:
+    """Standardised training frames and the windows over them."""
+
+    bank: WindowBank
+    stats: BilateralStats
+    body: torch.Tensor  # (frames, 24)
+    hands: torch.Tensor  # (frames, 90)
+
+    def windows(self, indices: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        frames = self.bank.starts[indices][:, None] + torch.arange(self.bank.window)
+        return self.body[frames], self.hands[frames]
+
+
+def _load_data(config: BilateralTrainConfig, motions: Sequence[Motion] | None) -> _Data:
+    if motions is None:
+        from both2hands.motion.dataset import load_clips
+
+        motions = load_clips(config.data.source, split=config.data.train_split)
+    if config.data.max_clips is not None:
+        motions = motions[: config.data.max_clips]
+    model = config.model
+    bank = WindowBank(motions, model.window, config.data.stride, model.fps)
+    stats = BilateralStats.fit(bank.body, bank.hands)
+    return _Data(bank, stats, stats.body.normalize(bank.body), stats.hands.normalize(bank.hands))
+
+
+def _phase_of(config: BilateralTrainConfig, step: int) -> str:
+    """Return the phase global step ``step`` belongs to."""
+    for name in PHASES:
+        steps = getattr(config, name).steps
+        if step < steps:
+            return name
+        step -= steps
+    raise ValueError(f"step {step} is past the end of training.")
+
+
+def _share(accelerator: Accelerator, *tensors: torch.Tensor) -> list[torch.Tensor]:
+    """Return this process's rows of each global-batch tensor, on its device."""
+    rows = slice(accelerator.process_index, None, accelerator.num_processes)
+    return [tensor[rows].to(accelerator.device) for tensor in tensors]
+
+
+@torch.no_grad()
+def _build_prototypes(run: _Run) -> None:
+    """Fill the prototype memory: slots start at random frames' features, then momentum updates.
+
+    Starting from real features (not noise) keeps every slot a realistic prototype; the
+    ``prototype_frames`` streamed frames then move each arg-max slot as TMM's update does.
+    """
+    config, data = run.config, run.data
+    generator = torch.Generator().manual_seed(config.seed * 1_000_003 - 1)
+    encoder = run.networks["perceptual_autoencoder"]
+    memory = run.networks["sampler"].prototypes
+    slots = memory.bank.shape[0]
+    first = torch.randint(0, data.hands.shape[0], (slots,), generator=generator)
+    memory.bank.copy_(encoder.encode(data.hands[first].to(memory.bank)))
+    stream = torch.randint(0, data.hands.shape[0], (config.prototype_frames,), generator=generator)
+    for chunk in stream.split(1024):
+        features = encoder.encode(data.hands[chunk].to(memory.bank))
+        memory.update(features, features)
+
+
+@dataclass
+class _Run:
+    accelerator: Accelerator
+    config: BilateralTrainConfig
+    data: _Data
+    networks: dict[str, torch.nn.Module]
+    discriminator: MotionDiscriminator
+    output: Path
+
+
+def _export(run: _Run, step: int, last: dict[str, float]) -> None:
+    if not run.accelerator.is_main_process:
+        return
+    networks = {
+        name: copy.deepcopy(run.accelerator.unwrap_model(module)).cpu()
+        for name, module in run.networks.items()
+    }
+    model = BilateralModel(run.config.model, run.data.stats, networks)
+    info = {
+        "steps": step,
+        "phase_steps": {name: getattr(run.config, name).steps for name in PHASES},
+        "data": run.config.data.source,
+        "train_split": run.config.data.train_split,
+        "windows": len(run.data.bank),
+        "frames": run.data.bank.num_frames,
+        "last_losses": last,
+    }
+    save_bilateral_model(run.output / "model", model, info)
+
+
+def _save(run: _Run, step: int, prototypes_built: bool) -> None:
+    """Save everything a resume needs; ``progress.json`` is written last and marks a full save."""
+    state_dir = run.output / "state"
+    run.accelerator.save_state(str(state_dir), safe_serialization=True)
+    if run.accelerator.is_main_process:
+        progress = {"step": step, "prototypes_built": prototypes_built}
+        (state_dir / _PROGRESS_FILE).write_text(json.dumps(progress))
+
+
+def _log(run: _Run, record: dict) -> None:
+    if run.accelerator.is_main_process:
+        with (run.output / "metrics.jsonl").open("a") as handle:
+            handle.write(json.dumps(record) + "\n")
+
+
+def train(
+    config: BilateralTrainConfig,
+    motions: Sequence[Motion] | None = None,
+    resume: bool = True,
+    show_progress: bool = True,
+    stop_after: int | None = None,
+) -> Path:
+    """Train (or resume) a bilateral model; return the exported model folder.
+
+    Args:
+        config: the recipe; ``config.output_dir`` is the run folder.
+        motions: clips to train on instead of loading ``config.data.source``.
+        resume: continue from ``output_dir/state`` when it exists.
+        show_progress: a progress bar (main process only).
+        stop_after: stop once this many steps are done in total (as if killed after the last
+            checkpoint); used to test resuming.
+    """
+    accelerator = Accelerator(cpu=not torch.cuda.is_available())
+    output = Path(config.output_dir)
+    if accelerator.is_main_process:
+        output.mkdir(parents=True, exist_ok=True)
+        (output / "config.yaml").write_text(yaml.safe_dump(config_to_dict(config), sort_keys=False))
+    torch.manual_seed(config.seed)
+    data = _load_data(config, motions)
+    networks = build_networks(config.model)
+    stage = config.model.stage_one
+    discriminator = MotionDiscriminator(channels=stage.discriminator_dim)
+    run = _Run(accelerator, config, data, networks, discriminator, output)
+    single, perceptual = networks["single_hand_autoencoder"], networks["perceptual_autoencoder"]
+    sampler = networks["sampler"]
+    objectives = {
+        "autoencoders": AutoencoderObjective(single, perceptual),
+        "stage_one": StageOneObjective(
+            networks["stage_one"], single, perceptual, discriminator, stage
+        ),
+        "stage_two": StageTwoObjective(sampler, perceptual),
+    }
+    trained = {
+        "autoencoders": [*single.parameters(), *perceptual.parameters()],
+        "stage_one": list(networks["stage_one"].parameters()),
+        "stage_two": [*sampler.header.parameters(), *sampler.generator.parameters()],
+    }
+    optimizers = {
+        name: torch.optim.Adam(params, lr=getattr(config, name).lr)
+        for name, params in trained.items()
+    }
+    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.stage_one.lr)
+    prepared = accelerator.prepare(*objectives.values(), *optimizers.values(), disc_optimizer)
+    objectives = dict(zip(PHASES, prepared[:3], strict=True))
+    optimizers = dict(zip(PHASES, prepared[3:6], strict=True))
+    disc_optimizer = prepared[6]
+
+    state_dir = output / "state"
+    step, prototypes_built = 0, False
+    if resume and (state_dir / _PROGRESS_FILE).is_file():
+        accelerator.load_state(str(state_dir))
+        progress = json.loads((state_dir / _PROGRESS_FILE).read_text())
+        step, prototypes_built = int(progress["step"]), bool(progress["prototypes_built"])
+    full = sum(getattr(config, name).steps for name in PHASES)
+    total = full if stop_after is None else min(stop_after, full)
+    bar = tqdm(total=total, initial=step, desc="training", disable=not show_progress)
+    started, started_step, last = time.perf_counter(), step, {}
+    while step < total:
+        phase = _phase_of(config, step)
+        settings = getattr(config, phase)
+        if phase == "stage_two" and not prototypes_built:
+            _build_prototypes(run)
+            prototypes_built = True
+        torch.manual_seed((config.seed * 1_000_003 + step) * 64 + accelerator.process_index)
+        generator = torch.Generator().manual_seed(config.seed * 1_000_003 + step)
+        for module in (single, perceptual):
+            module.train(phase == "autoencoders").requires_grad_(phase == "autoencoders")
+        objective, optimizer = objectives[phase], optimizers[phase]
+        objective.train()
+        if phase == "stage_one":
+            indices = torch.randint(0, len(data.bank), (settings.batch_size,), generator=generator)
+            body, hands = _share(accelerator, *data.windows(indices))
+            losses = objective(body, hands)
+        else:
+            frames = torch.randint(
+                0, data.hands.shape[0], (settings.batch_size,), generator=generator
+            )
+            (hands,) = _share(accelerator, data.hands[frames])
+            losses = objective(hands) if phase == "autoencoders" else objective(hands, generator)
+        optimizer.zero_grad(set_to_none=True)
+        accelerator.backward(losses["loss"])
+        if settings.grad_clip:
+            accelerator.clip_grad_norm_(trained[phase], settings.grad_clip)
+        optimizer.step()
+        if "disc" in losses:
+            disc_optimizer.zero_grad(set_to_none=True)
+            accelerator.backward(losses["disc"])
+            disc_optimizer.step()
+        step += 1
+        bar.update(1)
+        if step % config.log_every == 0 or step == total:
+            last = {name: float(value.detach()) for name, value in losses.items()}
+            rate = (step - started_step) / max(time.perf_counter() - started, 1e-9)
+            bar.set_postfix(phase=phase, loss=f"{last['loss']:.4f}")
+            _log(run, {"step": step, "phase": phase, "steps_per_s": rate, **last})
+        if step % config.checkpoint_every == 0 or step == total:
+            _save(run, step, prototypes_built)
+            _export(run, step, last)
+    if step == full and not prototypes_built:  # no stage-two steps: prototypes still needed
+        _build_prototypes(run)
+        _save(run, step, True)
+        _export(run, step, last)
+    bar.close()
+    accelerator.wait_for_everyone()
+    return output / "model"

@@ -1,0 +1,87 @@
+"""Stage one: every Table 4 switch builds, predicts the right shape and trains (finite grads)."""
+
+from dataclasses import replace
+
+import pytest
+import torch
+from bilateral_helpers import TINY_STAGE_ONE
+
+from bilateral.models import MLPAutoencoder, MotionDiscriminator, build_stage_one
+from bilateral.training.objectives import StageOneObjective
+
+VARIANTS = {
+    "full": {},
+    "baseline": {"variant": "baseline"},
+    "no_srm_no_tmm": {"srm": False, "tmm": False},
+    "tmm_before_srm": {"tmm_before_srm": True},
+    "shared_hand_weights": {"shared_hand_weights": True},
+    "no_losses": {"dis_loss": False, "perc_loss": False, "adv_loss": False},
+}
+
+
+@pytest.mark.parametrize("name", VARIANTS)
+def test_variant_predicts_and_trains(name):
+    torch.manual_seed(0)
+    config = replace(TINY_STAGE_ONE, **VARIANTS[name])
+    network = build_stage_one(config, frames=64)
+    objective = StageOneObjective(
+        network,
+        MLPAutoencoder(45, 32, 16),
+        MLPAutoencoder(90, 32, 16),
+        MotionDiscriminator(90, 8),
+        config,
+    )
+    losses = objective(torch.randn(2, 64, 24), torch.randn(2, 64, 90))
+    expected = {"loss", "rec"} | {
+        key
+        for key, on in (
+            ("perc", config.perc_loss),
+            ("adv", config.adv_loss),
+            ("disc", config.adv_loss),
+        )
+        if on
+    }
+    if config.dis_loss and config.variant == "full":
+        expected.add("dis")
+    assert set(losses) == expected
+    losses["loss"].backward()
+    grads = [p.grad for p in network.parameters() if p.grad is not None]
+    assert grads and all(torch.isfinite(g).all() for g in grads)
+    output = network.eval()(torch.randn(3, 64, 24))
+    assert output.hands.shape == (3, 64, 90)
+    if config.variant == "full":
+        assert output.single_hand_features.shape == (3, 64, 2, 16)
+    else:
+        assert output.single_hand_features is None
+
+
+def test_total_loss_is_equation_ten():
+    torch.manual_seed(0)
+    objective = StageOneObjective(
+        build_stage_one(TINY_STAGE_ONE),
+        MLPAutoencoder(45, 32, 16),
+        MLPAutoencoder(90, 32, 16),
+        MotionDiscriminator(90, 8),
+        TINY_STAGE_ONE,
+    )
+    losses = objective(torch.randn(2, 64, 24), torch.randn(2, 64, 90))
+    expected = losses["rec"] + losses["adv"] + losses["perc"] + 0.5 * losses["dis"]
+    torch.testing.assert_close(losses["loss"], expected)
+
+
+def test_shared_hand_weights_share_one_branch():
+    shared = build_stage_one(replace(TINY_STAGE_ONE, shared_hand_weights=True))
+    separate = build_stage_one(TINY_STAGE_ONE)
+    assert shared.hand_branches[0] is shared.hand_branches[1]
+    branch = sum(p.numel() for p in separate.hand_branches[1].parameters())
+    total = sum(p.numel() for p in separate.parameters())
+    assert sum(p.numel() for p in shared.parameters()) == total - branch
+
+
+def test_tmm_before_srm_changes_the_order():
+    calls = []
+    network = build_stage_one(replace(TINY_STAGE_ONE, tmm_before_srm=True)).eval()
+    network.srm[0].register_forward_hook(lambda *_: calls.append("srm"))
+    network.tmm[0].register_forward_hook(lambda *_: calls.append("tmm"))
+    network(torch.randn(1, 64, 24))
+    assert calls == ["tmm", "srm"]

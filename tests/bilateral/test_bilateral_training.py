@@ -1,0 +1,86 @@
+"""The training loop: all four phases on a tiny recipe, export, and exact resume."""
+
+import json
+from dataclasses import replace
+from pathlib import Path
+
+import torch
+from bilateral_helpers import TINY_PSS, TINY_STAGE_ONE
+
+from bilateral.checkpoint import load_bilateral_model, read_info
+from bilateral.config import (
+    BilateralConfig,
+    BilateralTrainConfig,
+    DataConfig,
+    PhaseConfig,
+    load_bilateral_train_config,
+)
+from bilateral.training import train
+
+CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "bilateral"
+
+
+def _recipe(dataset, output) -> BilateralTrainConfig:
+    return BilateralTrainConfig(
+        model=BilateralConfig(stage_one=TINY_STAGE_ONE, pss=TINY_PSS),
+        data=DataConfig(source=str(dataset)),
+        autoencoders=PhaseConfig(steps=3, lr=1e-3, batch_size=64),
+        stage_one=PhaseConfig(steps=3, lr=1e-3, batch_size=4),
+        stage_two=PhaseConfig(steps=3, lr=1e-3, batch_size=64),
+        prototype_frames=200,
+        log_every=1,
+        checkpoint_every=2,
+        output_dir=str(output),
+    )
+
+
+def _weights(folder):
+    model = load_bilateral_model(folder)
+    return {f"{n}.{k}": v for n, m in model.networks.items() for k, v in m.state_dict().items()}
+
+
+def test_training_runs_every_phase_and_exports(bilateral_dataset, tmp_path):
+    folder = train(_recipe(bilateral_dataset, tmp_path / "run"), show_progress=False)
+    records = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").open()]
+    assert [r["phase"] for r in records] == ["autoencoders"] * 3 + ["stage_one"] * 3 + [
+        "stage_two"
+    ] * 3
+    assert all(torch.isfinite(torch.tensor(r["loss"])) for r in records)
+    assert {"rec", "perc", "dis", "adv", "disc"} <= set(records[4])
+    assert read_info(folder)["steps"] == 9
+    model = load_bilateral_model(folder)
+    # the prototype memory was filled with perceptual features of real frames, not noise
+    bank = model.networks["sampler"].prototypes.bank
+    assert bank.abs().max() < 100 and bank.std() > 0
+
+
+def test_resumed_run_equals_the_uninterrupted_one(bilateral_dataset, tmp_path):
+    whole = train(_recipe(bilateral_dataset, tmp_path / "whole"), show_progress=False)
+    recipe = _recipe(bilateral_dataset, tmp_path / "parts")
+    train(recipe, show_progress=False, stop_after=4)  # killed after the step-4 checkpoint
+    resumed = train(recipe, show_progress=False)
+    first, second = _weights(whole), _weights(resumed)
+    assert first.keys() == second.keys()
+    for key in first:
+        torch.testing.assert_close(first[key], second[key], msg=key)
+
+
+def test_shipped_recipes_load(tmp_path):
+    for name in ("default", "paper"):
+        config = load_bilateral_train_config(CONFIGS / f"{name}.yaml")
+        assert config.model.window == 64
+    paper = load_bilateral_train_config(CONFIGS / "paper.yaml")
+    assert paper.model.stage_one.dim == 128 and paper.stage_one.lr == 3e-3
+    assert paper.stage_one.batch_size == 64 and paper.model.stage_one.dis_weight == 0.5
+    assert replace(paper.model.pss).prior_step_size == 0.4
+
+
+def test_unknown_key_names_the_key_and_the_file(tmp_path):
+    import pytest
+
+    from both2hands.config import ConfigError
+
+    path = tmp_path / "bad.yaml"
+    path.write_text("model:\n  stage_one:\n    srm_slot: 3\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml.*'model.stage_one.srm_slot'"):
+        load_bilateral_train_config(path)
