@@ -66,8 +66,21 @@ def _check_generate_args(args: argparse.Namespace) -> None:
     if args.num_samples < 1:
         raise CommandError(f"--num-samples must be at least 1, got {args.num_samples}.")
     if args.body_branch != "diffusion":
+        from both2hands.branches import available_body_branches
+
+        installed = available_body_branches()
+        if args.body_branch not in installed:
+            raise CommandError(
+                f"--body-branch {args.body_branch}: no such body branch is installed "
+                f"(available: {', '.join(['diffusion', *installed])})."
+            )
+        if args.body is None:
+            raise CommandError(
+                f"--body-branch {args.body_branch} needs a body motion: pass --body."
+            )
+    if args.body_branch_checkpoint is not None and args.body_branch == "diffusion":
         raise CommandError(
-            f"--body-branch {args.body_branch}: no such body branch is installed (available: diffusion)."
+            "--body-branch-checkpoint is for a plug-in body branch; add --body-branch bilateral."
         )
 
 
@@ -84,6 +97,9 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         device=_resolve_device(args.device),
         text_encoder_checkpoint=args.text_encoder_checkpoint,
     )
+    body_branch = args.body_branch
+    if body_branch != "diffusion":
+        body_branch = pipe.body_branch(body_branch, args.body_branch_checkpoint)
     load_seconds = time.perf_counter() - clock
     result = pipe(
         text=args.text,
@@ -95,6 +111,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         guidance=args.guidance,
         num_frames=args.frames,
         show_progress=not args.quiet,
+        body_branch=body_branch,
     )
     clock = time.perf_counter()
     written = result.save(args.out)
@@ -209,7 +226,16 @@ def build_parser() -> argparse.ArgumentParser:
         "--bvh", type=Path, default=None, help="also write the first sample as BVH"
     )
     generate.add_argument(
-        "--body-branch", default="diffusion", help="body branch (default: diffusion)"
+        "--body-branch",
+        default="diffusion",
+        help="body branch: diffusion (the model's body denoiser, default) or an installed "
+        "plug-in such as bilateral",
+    )
+    generate.add_argument(
+        "--body-branch-checkpoint",
+        type=Path,
+        default=None,
+        help="model folder of the plug-in body branch (default: the one it ships)",
     )
     generate.add_argument(
         "--text-encoder-checkpoint",

@@ -5,6 +5,10 @@ rate, cuts long sequences into overlapping windows (cross-faded back together), 
 once per request, runs the reverse diffusion of both branches in one loop, projects the text
 branch onto the body (eq. 8), blends, converts global hand features back to SMPL-H axis-angle,
 and returns the result at the input's frame rate and length.
+
+The body branch is the model's body-to-hand denoiser (``body_branch="diffusion"``, the paper) or
+any installed ``both2hands.branches.BodyBranch`` plug-in, such as ``"bilateral"``: its hands
+take the place of the body denoiser's samples before blending.
 """
 
 from __future__ import annotations
@@ -13,6 +17,7 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -28,7 +33,10 @@ from both2hands.geometry import (
 )
 from both2hands.motion import Motion, load_motion, resample
 from both2hands.projection import project_normalized
-from both2hands.sampling import blend, sample_branches
+from both2hands.sampling import BranchSamples, blend, sample_branches
+
+if TYPE_CHECKING:
+    from both2hands.branches import BodyBranch
 
 __all__ = ["DEFAULT_MODEL_PATH", "Both2HandsPipeline", "GenerationResult"]
 
@@ -147,6 +155,7 @@ class Both2HandsPipeline:
         self.device = torch.device(device)
         self.diffusion = MotionDiffusion(model.config.diffusion)
         self._text_encoder = text_encoder
+        self._body_branches: dict[str, BodyBranch] = {}
 
     @classmethod
     def from_pretrained(
@@ -190,6 +199,19 @@ class Both2HandsPipeline:
             self._text_encoder = build_text_encoder(self.model.config.text_encoder)
         return self._text_encoder
 
+    def body_branch(self, name: str, checkpoint: str | Path | None = None) -> BodyBranch:
+        """Return the installed body branch ``name`` (loaded once; ``checkpoint``: its default).
+
+        Raises:
+            ValueError: no such branch is installed (the message lists the installed ones).
+        """
+        key = f"{name}@{checkpoint}"
+        if key not in self._body_branches:
+            from both2hands.branches import load_body_branch
+
+            self._body_branches[key] = load_body_branch(name, checkpoint)
+        return self._body_branches[key]
+
     def _body_motion(self, body: Motion | str | Path | None, num_frames: int | None) -> Motion:
         if isinstance(body, Motion):
             return body
@@ -214,6 +236,7 @@ class Both2HandsPipeline:
         blend_passes: int = 3,
         num_frames: int | None = None,
         show_progress: bool = False,
+        body_branch: str | BodyBranch = "diffusion",
     ) -> GenerationResult | list[GenerationResult]:
         """Return generated hands for a text and/or a body (lists give a list of results).
 
@@ -227,7 +250,11 @@ class Both2HandsPipeline:
                 (the paper's 1000 ancestral steps).
             guidance: classifier-free guidance scale of the text branch (1 = the paper).
             blend_passes: blending passes (paper: 3).
+            body_branch: ``"diffusion"`` (the model's body-to-hand denoiser, the paper), the
+                name of an installed body-branch plug-in (``"bilateral"``), or a ``BodyBranch``.
         """
+        if isinstance(body_branch, str) and body_branch != "diffusion":
+            body_branch = self.body_branch(body_branch)
         texts = [text] if text is None or isinstance(text, str) else list(text)
         bodies = [body] if body is None or isinstance(body, Motion | str | Path) else list(body)
         if len(texts) != len(bodies):
@@ -253,6 +280,7 @@ class Both2HandsPipeline:
                 guidance,
                 blend_passes,
                 show_progress,
+                None if isinstance(body_branch, str) else body_branch,
             )
             for t, b in zip(texts, bodies, strict=True)
         ]
@@ -273,6 +301,7 @@ class Both2HandsPipeline:
         guidance: float,
         blend_passes: int,
         show_progress: bool,
+        body_branch: BodyBranch | None = None,
     ) -> GenerationResult:
         if text is None and not has_body:
             raise ValueError("Give a text, a body motion or both.")
@@ -299,6 +328,12 @@ class Both2HandsPipeline:
             [body[start : start + length] for start in starts]
         )  # (n, length, 22, 9)
         generator = torch.Generator().manual_seed(seed)
+        branch_windows = None
+        if has_body and body_branch is not None:
+            branch_hands = self._branch_hands(body_branch, at_model_rate, num_samples, seed)
+            branch_windows = torch.stack(  # (n, samples, length, 30, 9)
+                [branch_hands[:, start : start + length] for start in starts]
+            )
         chunks = []
         for first in range(0, len(starts), _WINDOWS_PER_CHUNK):
             chunk = windows[first : first + _WINDOWS_PER_CHUNK]
@@ -314,6 +349,9 @@ class Both2HandsPipeline:
                     blend_passes,
                     generator,
                     show_progress,
+                    None
+                    if branch_windows is None
+                    else branch_windows[first : first + _WINDOWS_PER_CHUNK].flatten(0, 1),
                 )
             )
         hands = torch.cat(chunks)  # (n, samples, length, 30, 9), physical units
@@ -355,27 +393,38 @@ class Both2HandsPipeline:
         blend_passes: int,
         generator: torch.Generator,
         show_progress: bool,
+        branch_hands: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """Return physical global hands ``(windows, samples, frames, 30, 9)`` for body windows."""
+        """Return physical global hands ``(windows, samples, frames, 30, 9)`` for body windows.
+
+        ``branch_hands`` ``(windows * samples, frames, 30, 9)``, normalised, are a plug-in body
+        branch's hands, used instead of sampling the body denoiser.
+        """
         count, frames = body.shape[:2]
         batch = count * num_samples
         body = body.repeat_interleave(num_samples, dim=0)
         networks, stats = self.model.networks, self.model.stats
         texts = None if text is None else text.expand(batch, *text.shape[1:])
-        samples = sample_branches(
-            self.diffusion,
-            (batch, frames, 30, 9),
-            body_denoiser=networks["body_denoiser"] if has_body else None,
-            body=body,
-            text_denoiser=networks["text_denoiser"] if text is not None else None,
-            text=texts,
-            sampler=sampler,
-            num_steps=num_steps,
-            guidance=guidance,
-            clamp=self.model.config.clamp,
-            generator=generator,
-            show_progress=show_progress,
-        )
+        use_denoiser = has_body and branch_hands is None
+        if use_denoiser or text is not None:
+            samples = sample_branches(
+                self.diffusion,
+                (batch, frames, 30, 9),
+                body_denoiser=networks["body_denoiser"] if use_denoiser else None,
+                body=body,
+                text_denoiser=networks["text_denoiser"] if text is not None else None,
+                text=texts,
+                sampler=sampler,
+                num_steps=num_steps,
+                guidance=guidance,
+                clamp=self.model.config.clamp,
+                generator=generator,
+                show_progress=show_progress,
+            )
+        else:
+            samples = BranchSamples(hands_body=None, hands_local=None)
+        if branch_hands is not None:
+            samples = replace(samples, hands_body=branch_hands.to(self.device))
         with torch.inference_mode():
             if samples.hands_local is not None:
                 projected = project_normalized(
@@ -389,6 +438,30 @@ class Both2HandsPipeline:
                 hands = samples.hands_body if samples.hands_local is None else projected
             physical = stats["hands_global"].denormalize(hands)
         return physical.reshape(count, num_samples, frames, 30, 9)
+
+    def _branch_hands(
+        self, branch: BodyBranch, motion: Motion, num_samples: int, seed: int
+    ) -> torch.Tensor:
+        """Return a plug-in branch's normalised global hands ``(samples, frames, 30, 9)``.
+
+        ``motion`` is at the model's frame rate; it is resampled to the branch's and back.
+        """
+        at_branch_rate = motion if branch.fps == motion.fps else resample(motion, branch.fps)
+        poses = branch.hand_poses([at_branch_rate], num_samples=num_samples, seed=seed)[0]
+        expected = (num_samples, at_branch_rate.num_frames, 30, 3)
+        if tuple(poses.shape) != expected:
+            raise ValueError(
+                f"body branch {branch.name!r} returned hands of shape {tuple(poses.shape)}, "
+                f"expected {expected}."
+            )
+        features = []
+        for pose in np.asarray(poses, dtype=np.float64):
+            if at_branch_rate is not motion:  # back to the model's rate; the body stays the input's
+                pose = resample(
+                    at_branch_rate.with_hands(pose), motion.fps, num_frames=motion.num_frames
+                ).hand_pose
+            features.append(motion.with_hands(pose).features(self.model.skeleton).hands_global)
+        return self.model.stats["hands_global"].normalize(torch.stack(features).float())
 
     def _to_axis_angle(self, hands: torch.Tensor, body: torch.Tensor) -> torch.Tensor:
         """Return local hand axis-angle ``(samples, frames, 30, 3)`` from global hand features.
