@@ -43,8 +43,11 @@ __all__ = [
     "LoadedModel",
     "ModelConfig",
     "load_model_folder",
+    "load_weights",
+    "read_folder_document",
     "read_model_config",
     "save_model_folder",
+    "write_weights_folder",
 ]
 
 FORMAT_NAME = "both2hands-model"
@@ -98,38 +101,34 @@ def _atomic_folder(path: Path) -> Path:
     return Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
 
 
-def save_model_folder(
+def write_weights_folder(
     path: str | Path,
-    config: ModelConfig,
+    document: dict,
     networks: dict[str, nn.Module],
-    stats: dict[str, NormalizationStats],
-    skeleton: Skeleton,
+    stats: dict[str, NormalizationStats] | None = None,
+    skeleton: Skeleton | None = None,
 ) -> Path:
-    """Write a model folder at ``path`` atomically (an existing folder is replaced whole)."""
+    """Write a folder of weights atomically: an existing folder is replaced whole, never mixed.
+
+    Files: ``config.json`` (``document``), ``NAME.safetensors`` per network (its state dict),
+    ``stats_NAME.safetensors`` per statistics and ``skeleton.json``. Used by every model folder
+    of the project (BOTH2Hands models, evaluators, bilateral models).
+    """
     path = Path(path)
-    missing = [name for name in NETWORKS if name not in networks] + [
-        name for name in STATS if name not in stats
-    ]
-    if missing:
-        raise ValueError(f"save_model_folder: missing {missing}.")
     staging = _atomic_folder(path)
     try:
-        document = {
-            "format": FORMAT_NAME,
-            "version": FORMAT_VERSION,
-            "config": config_to_dict(config),
-        }
         (staging / "config.json").write_text(json.dumps(document, indent=2) + "\n")
-        for name in NETWORKS:
+        for name, network in networks.items():
             state = {
                 key: value.detach().contiguous().cpu()
-                for key, value in networks[name].state_dict().items()
+                for key, value in network.state_dict().items()
             }
             save_file(state, str(staging / f"{name}.safetensors"))
-        for name in STATS:
-            stats[name].save(staging / f"stats_{name}.safetensors")
-        skeleton_document = {"source": skeleton.source, "offsets": skeleton.offsets.tolist()}
-        (staging / "skeleton.json").write_text(json.dumps(skeleton_document) + "\n")
+        for name, values in (stats or {}).items():
+            values.save(staging / f"stats_{name}.safetensors")
+        if skeleton is not None:
+            skeleton_document = {"source": skeleton.source, "offsets": skeleton.offsets.tolist()}
+            (staging / "skeleton.json").write_text(json.dumps(skeleton_document) + "\n")
         if path.exists():
             backup = path.with_name(f".{path.name}.old")
             shutil.rmtree(backup, ignore_errors=True)
@@ -144,49 +143,91 @@ def save_model_folder(
     return path
 
 
-def read_model_config(path: str | Path) -> ModelConfig:
-    """Return the ``ModelConfig`` of a model folder, checking its format name and version."""
+def save_model_folder(
+    path: str | Path,
+    config: ModelConfig,
+    networks: dict[str, nn.Module],
+    stats: dict[str, NormalizationStats],
+    skeleton: Skeleton,
+) -> Path:
+    """Write a model folder at ``path`` atomically (an existing folder is replaced whole)."""
+    missing = [name for name in NETWORKS if name not in networks] + [
+        name for name in STATS if name not in stats
+    ]
+    if missing:
+        raise ValueError(f"save_model_folder: missing {missing}.")
+    document = {"format": FORMAT_NAME, "version": FORMAT_VERSION, "config": config_to_dict(config)}
+    return write_weights_folder(
+        path,
+        document,
+        {name: networks[name] for name in NETWORKS},
+        {name: stats[name] for name in STATS},
+        skeleton,
+    )
+
+
+def read_folder_document(
+    path: str | Path,
+    format_name: str,
+    format_version: str,
+    error: type[ValueError] = CheckpointError,
+    kind: str = "a both2hands model",
+    hint: str = "",
+) -> dict:
+    """Return the ``config.json`` document of a weights folder after checking format and version.
+
+    Raises ``error`` naming the file and what was expected; ``kind`` names the folder kind in
+    messages and ``hint`` (how to make such a folder) ends the message for a missing one.
+    """
     path = Path(path)
     config_path = path / "config.json"
     if not path.is_dir():
-        raise CheckpointError(f"{path}: model folder not found.")
+        raise error(f"{path}: folder not found.{hint}")
     if not config_path.is_file():
-        raise CheckpointError(f"{path}: not a both2hands model folder (no config.json).")
+        raise error(f"{path}: not {kind} folder (no config.json).{hint}")
     try:
         document = json.loads(config_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise CheckpointError(f"{config_path}: corrupt JSON ({error}).") from error
-    if not isinstance(document, dict) or document.get("format") != FORMAT_NAME:
+    except (json.JSONDecodeError, UnicodeDecodeError) as exception:
+        raise error(f"{config_path}: corrupt JSON ({exception}).") from exception
+    if not isinstance(document, dict) or document.get("format") != format_name:
         found = document.get("format") if isinstance(document, dict) else None
-        raise CheckpointError(
-            f"{config_path}: format is {found!r}, expected {FORMAT_NAME!r} (a model of another kind?)."
+        raise error(
+            f"{config_path}: format is {found!r}, expected {format_name!r} (a model of another kind?)."
         )
-    if document.get("version") != FORMAT_VERSION:
-        raise CheckpointError(
-            f"{config_path}: format version {document.get('version')!r}; this both2hands reads version {FORMAT_VERSION}."
+    if document.get("version") != format_version:
+        raise error(
+            f"{config_path}: format version {document.get('version')!r}; this both2hands reads version {format_version}."
         )
+    return document
+
+
+def read_model_config(path: str | Path) -> ModelConfig:
+    """Return the ``ModelConfig`` of a model folder, checking its format name and version."""
+    document = read_folder_document(path, FORMAT_NAME, FORMAT_VERSION)
+    config_path = Path(path) / "config.json"
     try:
         return config_from_dict(ModelConfig, document.get("config", {}), source=str(config_path))
     except ConfigError as error:
         raise CheckpointError(str(error)) from error
 
 
-def _load_weights(module: nn.Module, file: Path) -> None:
+def load_weights(module: nn.Module, file: Path, error: type[ValueError] = CheckpointError) -> None:
+    """Load a safetensors state dict into ``module``, raising ``error`` for any mismatch."""
     if not file.is_file():
-        raise CheckpointError(f"{file}: weights file missing.")
+        raise error(f"{file}: weights file missing.")
     try:
         state = load_file(str(file))
-    except (SafetensorError, OSError) as error:
-        raise CheckpointError(f"{file}: corrupt safetensors file ({error}).") from error
+    except (SafetensorError, OSError) as exception:
+        raise error(f"{file}: corrupt safetensors file ({exception}).") from exception
     expected = module.state_dict()
     missing, unexpected = sorted(set(expected) - set(state)), sorted(set(state) - set(expected))
     if missing or unexpected:
-        raise CheckpointError(
+        raise error(
             f"{file}: weights do not match the config (missing {missing[:3]}, unexpected {unexpected[:3]})."
         )
     for key, value in state.items():
         if value.shape != expected[key].shape:
-            raise CheckpointError(
+            raise error(
                 f"{file}: tensor {key!r} has shape {tuple(value.shape)}, the config expects {tuple(expected[key].shape)}."
             )
     module.load_state_dict(state)
@@ -204,7 +245,7 @@ def load_model_folder(path: str | Path, device: torch.device | str = "cpu") -> L
         "blender": CrossAttentionBlender(config.blender),
     }
     for name, module in networks.items():
-        _load_weights(module, path / f"{name}.safetensors")
+        load_weights(module, path / f"{name}.safetensors")
         module.to(device).eval().requires_grad_(False)
     stats = {}
     for name in STATS:

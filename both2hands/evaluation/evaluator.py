@@ -16,19 +16,15 @@ All networks are in eval mode without gradients, so every call is deterministic.
 from __future__ import annotations
 
 import json
-import os
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import torch
-from safetensors import SafetensorError
-from safetensors.torch import load_file, save_file
 from torch import nn
 
+from both2hands.checkpoint import load_weights, read_folder_document, write_weights_folder
 from both2hands.config import ConfigError, config_from_dict, config_to_dict
 from both2hands.evaluation.features import ClipFeatures, clip_features, pad_sequences
 from both2hands.evaluation.networks import (
@@ -147,36 +143,15 @@ class HandMotionEvaluator:
 
     def save(self, path: str | Path) -> Path:
         """Write the evaluator folder at ``path`` atomically (an existing one is replaced)."""
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{path.name}.", dir=path.parent))
-        try:
-            document = {
-                "format": EVALUATOR_FORMAT,
-                "version": EVALUATOR_VERSION,
-                "config": config_to_dict(self.config),
-                "info": self.info,
-            }
-            (staging / "config.json").write_text(json.dumps(document, indent=2) + "\n")
-            for name in NETWORKS:
-                state = {k: v.contiguous() for k, v in self.networks[name].state_dict().items()}
-                save_file(state, str(staging / f"{name}.safetensors"))
-            for name in STATS:
-                self.stats[name].save(staging / f"stats_{name}.safetensors")
-            skeleton = {"source": self.skeleton.source, "offsets": self.skeleton.offsets.tolist()}
-            (staging / "skeleton.json").write_text(json.dumps(skeleton) + "\n")
-            if path.exists():  # swap whole folders, so a reader never sees a mix
-                backup = path.with_name(f".{path.name}.old")
-                shutil.rmtree(backup, ignore_errors=True)
-                os.replace(path, backup)
-                os.replace(staging, path)
-                shutil.rmtree(backup, ignore_errors=True)
-            else:
-                os.replace(staging, path)
-        except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
-        return path
+        document = {
+            "format": EVALUATOR_FORMAT,
+            "version": EVALUATOR_VERSION,
+            "config": config_to_dict(self.config),
+            "info": self.info,
+        }
+        networks = {name: self.networks[name] for name in NETWORKS}
+        stats = {name: self.stats[name] for name in STATS}
+        return write_weights_folder(path, document, networks, stats, self.skeleton)
 
     @classmethod
     def load(cls, path: str | Path | None = None) -> HandMotionEvaluator:
@@ -195,7 +170,7 @@ class HandMotionEvaluator:
             "hand_autoencoder": HandAutoencoder(config),
         }
         for name, module in networks.items():
-            _load_weights(module, path / f"{name}.safetensors")
+            load_weights(module, path / f"{name}.safetensors", error=EvaluatorError)
         try:
             stats = {
                 name: NormalizationStats.load(path / f"stats_{name}.safetensors") for name in STATS
@@ -213,31 +188,11 @@ class HandMotionEvaluator:
 
 
 def _read_document(path: Path) -> dict[str, Any]:
-    config_path = path / "config.json"
-    if not config_path.is_file():
-        raise EvaluatorError(
-            f"{path}: not an evaluator folder (no config.json); train one with "
-            "`both2hands evaluator train --data DIR --out DIR`."
-        )
-    try:
-        document = json.loads(config_path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise EvaluatorError(f"{config_path}: corrupt JSON ({error}).") from error
-    if not isinstance(document, dict) or document.get("format") != EVALUATOR_FORMAT:
-        found = document.get("format") if isinstance(document, dict) else None
-        raise EvaluatorError(f"{config_path}: format is {found!r}, expected {EVALUATOR_FORMAT!r}.")
-    if document.get("version") != EVALUATOR_VERSION:
-        raise EvaluatorError(
-            f"{config_path}: format version {document.get('version')!r}; this both2hands reads "
-            f"version {EVALUATOR_VERSION}."
-        )
-    return document
-
-
-def _load_weights(module: nn.Module, file: Path) -> None:
-    try:
-        module.load_state_dict(load_file(str(file)))
-    except (SafetensorError, OSError, RuntimeError) as error:
-        raise EvaluatorError(
-            f"{file}: missing, corrupt or not matching the config ({error})."
-        ) from error
+    return read_folder_document(
+        path,
+        EVALUATOR_FORMAT,
+        EVALUATOR_VERSION,
+        error=EvaluatorError,
+        kind="an evaluator",
+        hint=" Train one with `both2hands evaluator train --data DIR --out DIR`.",
+    )
