@@ -8,6 +8,10 @@ requested shape. Then a few prompts that are not in the training set at all are 
 example body. Prints one line per figure.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
+       [--sampler dpm] [--guidance 1.0] [--body-branch diffusion|bilateral|none]
+
+``--body-branch none`` generates from the text alone on each clip's body (the text branch
+projected onto it, no blending): a diagnosis of the text branch, not the gate.
 """
 
 from __future__ import annotations
@@ -22,6 +26,7 @@ import numpy as np
 from both2hands import Both2HandsPipeline
 from both2hands.evaluation import GESTURE_NAMES, classify_gestures
 from both2hands.evaluation.shape_requests import requested_shape_accuracy, shape_requests
+from both2hands.motion import Motion, load_motion
 from both2hands.motion.synthetic import load_synthetic_split
 
 # (prompt, hand, shape): phrasings that no training template produces.
@@ -35,8 +40,19 @@ NOVEL_PROMPTS = (
 )
 
 
+def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespace) -> np.ndarray:
+    """Return the first sample's hand pose ``(frames, 90)`` under the script's settings."""
+    kwargs = dict(text=text, seed=0, sampler=args.sampler, guidance=args.guidance)
+    if args.body_branch == "none":
+        # The text branch alone on a still body: its local hands are what it generated
+        # (projection and inverse kinematics onto any body give them back).
+        frames = body.num_frames if isinstance(body, Motion) else load_motion(body).num_frames
+        return pipe(body=None, num_frames=frames, **kwargs).hand_pose[0]
+    return pipe(body=body, body_branch=args.body_branch, **kwargs).hand_pose[0]
+
+
 def _split_accuracy(
-    pipe: Both2HandsPipeline, data: Path, split: str, max_clips: int, sampler: str
+    pipe: Both2HandsPipeline, data: Path, split: str, max_clips: int, args: argparse.Namespace
 ) -> tuple[float, int]:
     records = json.loads((data / f"{split}.json").read_text())[:max_clips]
     clips = load_synthetic_split(data, split)[:max_clips]
@@ -45,8 +61,8 @@ def _split_accuracy(
     poses = {}
     for index in wanted:
         clip = clips[index]
-        result = pipe(text=clip.texts["hand"][0], body=clip, seed=0, sampler=sampler)
-        poses[index] = result.hand_pose[0].reshape(clip.num_frames, 30, 3)
+        pose = _generate(pipe, clip.texts["hand"][0], clip, args)
+        poses[index] = pose.reshape(clip.num_frames, 30, 3)
     hand_poses = [
         poses.get(index, np.zeros((clip.num_frames, 30, 3))) for index, clip in enumerate(clips)
     ]
@@ -60,17 +76,21 @@ def main() -> None:
     parser.add_argument("--max-clips", type=int, default=150)
     parser.add_argument("--sampler", default="dpm")
     parser.add_argument("--body", default="examples/body.npz")
+    parser.add_argument("--guidance", type=float, default=1.0)
+    parser.add_argument(
+        "--body-branch", default="diffusion", help="diffusion (default), bilateral, or none"
+    )
     args = parser.parse_args()
     pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
     for split in ("test", "test_heldout_phrasing"):
         start = time.perf_counter()
-        accuracy, count = _split_accuracy(pipe, args.data, split, args.max_clips, args.sampler)
+        accuracy, count = _split_accuracy(pipe, args.data, split, args.max_clips, args)
         print(
             f"{split}: gesture_accuracy={accuracy:.3f} over {count} hand requests ({time.perf_counter() - start:.0f} s)"
         )
     hits = 0
     for prompt, side, shape in NOVEL_PROMPTS:
-        pose = pipe(text=prompt, body=args.body, seed=0, sampler=args.sampler).hand_pose[0]
+        pose = _generate(pipe, prompt, args.body, args)
         hand = (
             pose.reshape(-1, 30, 3)[:, :15] if side == "left" else pose.reshape(-1, 30, 3)[:, 15:]
         )
