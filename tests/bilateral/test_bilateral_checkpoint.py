@@ -54,5 +54,7 @@ def test_config_that_does_not_match_the_weights_is_refused(tiny_bilateral_folder
     document = json.loads((folder / "config.json").read_text())
     document["config"]["stage_one"]["dim"] = 32
     (folder / "config.json").write_text(json.dumps(document))
-    with pytest.raises(BilateralCheckpointError, match="do not match"):
+    with pytest.raises(
+        BilateralCheckpointError, match="the config expects|do not match the config"
+    ):
         load_bilateral_model(folder)

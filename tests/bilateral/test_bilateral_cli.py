@@ -43,7 +43,7 @@ def test_predict_several_samples_writes_numbered_files(
         (["--out", "hands.txt"], "ending in .npz"),
         (["--num-samples", "0"], "--num-samples must be at least 1"),
         (["--body", "missing.npz"], "missing.npz"),
-        (["--checkpoint", "no_such_model"], "no_such_model: model folder not found"),
+        (["--checkpoint", "no_such_model"], "no_such_model: folder not found"),
     ],
 )
 def test_predict_bad_input_is_one_line_and_status_two(

@@ -1,0 +1,72 @@
+"""Benchmark the bilateral model on this CPU: stage-one latency per 64-frame sequence at the
+paper's sizes (C = 128, 3 MHA per branch and in the decoder) and PSS latency per sample.
+
+Random weights (latency does not depend on them). Threads: ``--threads`` (default 1, as
+``OMP_NUM_THREADS=1``). The last line reads ``stage1_ms_per_seq=<ms> pss_ms_per_sample=<ms>``
+(the batch-1 figures: one 64-frame sequence, one 64-frame sample); batch-16 throughput is
+printed above it. PSS: perceptual encoding, prototype retrieval, the 6-step prior chain, the
+generator and the temporal smoothing.
+
+    python scripts/bench_bilateral.py [--threads N] [--repeats R]
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from collections.abc import Callable
+
+import torch
+
+from bilateral.config import BilateralConfig
+from bilateral.data import BilateralStats
+from bilateral.model import BilateralModel, build_networks
+
+
+def _median_ms(function: Callable[[], object], repeats: int) -> float:
+    for _ in range(3):
+        function()
+    times = []
+    for _ in range(repeats):
+        started = time.perf_counter()
+        function()
+        times.append((time.perf_counter() - started) * 1000)
+    return statistics.median(times)
+
+
+def _pss(model: BilateralModel, initial: torch.Tensor) -> torch.Tensor:
+    """Return PSS samples of stage-one hands ``initial``: encode, retrieve, Langevin, generate."""
+    with torch.no_grad():
+        features = model.networks["perceptual_autoencoder"].encode(initial)
+    return model.networks["sampler"].sample(features, torch.Generator().manual_seed(0))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--threads", type=int, default=1)
+    parser.add_argument("--repeats", type=int, default=20)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    torch.manual_seed(0)
+    config = BilateralConfig()  # the paper's sizes
+    body, hands = torch.randn(1000, 24), torch.randn(1000, 90)
+    model = BilateralModel(config, BilateralStats.fit(body, hands), build_networks(config))
+    stage_one = model.networks["stage_one"]
+    parameters = sum(p.numel() for p in stage_one.parameters())
+    print(f"threads={args.threads} stage-one parameters={parameters:,} window={config.window}")
+    results = {}
+    for batch in (1, 16):
+        windows = torch.randn(batch, config.window, 24)
+        with torch.no_grad():
+            stage = _median_ms(lambda w=windows: stage_one(w), args.repeats) / batch
+        initial = torch.randn(batch, config.window, 90)
+        pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
+        print(f"batch={batch}: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample (64 frames)")
+        results[batch] = (stage, pss)
+    stage, pss = results[1]
+    print(f"stage1_ms_per_seq={stage:.2f} pss_ms_per_sample={pss:.2f}")
+
+
+if __name__ == "__main__":
+    main()
