@@ -1,7 +1,8 @@
 """The bilateral paper's evaluation (L2, FHD, MPJRE, Diversity) of a model on a synthetic split.
 
-Rows: ``real`` (the split's own hands: the metrics' floor), ``stage_one`` (the deterministic
-prediction) and ``stage_two`` (PSS samples, when the model has PSS enabled). Every metric is the
+Rows: ``real`` (the split's own hands: the metrics' floor), ``mean_pose`` (the training frames'
+mean hand pose on every frame: what a body-blind regressor reaches), ``stage_one`` (the
+deterministic prediction) and ``stage_two`` (PSS samples, when the model has PSS enabled). Every metric is the
 repository's own (``both2hands.evaluation``): L2 and MPJRE against each clip's ground truth, FHD
 as ``frechet_distance`` of the shipped evaluator's hand-autoencoder features against the
 reference hands — the ground truth of the splits other than ``train`` and the evaluated one, as
@@ -82,8 +83,11 @@ def _scores(
     }
 
 
-def _rows(model: BilateralModel) -> dict[str, BilateralModel | None]:
-    rows: dict[str, BilateralModel | None] = {"real": None}
+_REAL, _MEAN_POSE = "real", "mean_pose"
+
+
+def _rows(model: BilateralModel) -> dict[str, BilateralModel | str]:
+    rows: dict[str, BilateralModel | str] = {"real": _REAL, "mean_pose": _MEAN_POSE}
     rows["stage_one"] = replace(
         model, config=replace(model.config, pss=replace(model.config.pss, enabled=False))
     )
@@ -123,8 +127,11 @@ def evaluate_model(
     values: dict[str, list[dict[str, float]]] = {row: [] for row in _rows(model)}
     for replication in range(replications):
         for row, variant in _rows(model).items():
-            if variant is None:
+            if variant == _REAL:
                 samples = [np.stack([c.hand_pose, c.hand_pose]) for c in clips]
+            elif variant == _MEAN_POSE:
+                mean = model.stats.hands.shift.double().numpy().reshape(1, 1, 30, 3)
+                samples = [np.broadcast_to(mean, (2, c.num_frames, 30, 3)) for c in clips]
             else:
                 samples = [
                     variant.hand_poses(

@@ -72,7 +72,10 @@ def test_evaluate_reports_each_row_with_confidence_intervals(
     assert code == 0
     results = json.loads(out.read_text())
     rows = results["rows"]
-    assert set(rows) == {"real", "stage_one", "stage_two"} and results["clips"] == 4
+    assert set(rows) == {"real", "mean_pose", "stage_one", "stage_two"} and results["clips"] == 4
+    assert (
+        rows["mean_pose"]["sample_diversity"]["mean"] == 0 and rows["mean_pose"]["l2"]["mean"] > 0
+    )
     assert rows["real"]["l2"]["mean"] == 0 and rows["real"]["mpjre_deg"]["mean"] == 0
     assert rows["real"]["sample_diversity"]["mean"] == 0
     assert rows["stage_one"]["sample_diversity"]["mean"] == 0  # deterministic
