@@ -21,6 +21,7 @@ from torch import nn
 
 from bilateral.config import PSSConfig
 from bilateral.data import HAND_DIM
+from bilateral.models.layers import mlp
 from bilateral.models.memory import SlotMemory
 
 __all__ = [
@@ -78,13 +79,7 @@ class SamplingHeader(nn.Module):
 
     def __init__(self, noise_dim: int, hidden: int) -> None:
         super().__init__()
-        self.layers = nn.Sequential(
-            nn.Linear(noise_dim, hidden),
-            nn.GELU(),
-            nn.Linear(hidden, hidden),
-            nn.GELU(),
-            nn.Linear(hidden, 1),
-        )
+        self.layers = mlp(noise_dim, hidden, hidden, 1)
 
     def forward(self, perturbation: torch.Tensor) -> torch.Tensor:
         """Return ``S_α(w)`` ``(...,)``."""
@@ -113,13 +108,7 @@ class PrototypicalSampler(nn.Module):
         self.config = config
         self.prototypes = SlotMemory(config.prototypes, feature_dim, momentum)
         self.header = SamplingHeader(config.noise_dim, config.hidden)
-        self.generator = nn.Sequential(
-            nn.Linear(feature_dim + config.noise_dim, config.hidden),
-            nn.GELU(),
-            nn.Linear(config.hidden, config.hidden),
-            nn.GELU(),
-            nn.Linear(config.hidden, HAND_DIM),
-        )
+        self.generator = mlp(feature_dim + config.noise_dim, config.hidden, config.hidden, HAND_DIM)
 
     def prior_energy(self, perturbation: torch.Tensor) -> torch.Tensor:
         """Return ``M_α(w) = S_α(w) + ‖w‖² / (2σ_w²)`` ``(...,)`` (eq. 4)."""

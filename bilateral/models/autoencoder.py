@@ -5,6 +5,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
+from bilateral.models.layers import mlp
+
 __all__ = ["MLPAutoencoder"]
 
 
@@ -18,20 +20,8 @@ class MLPAutoencoder(nn.Module):
 
     def __init__(self, input_dim: int, hidden_dim: int, latent_dim: int) -> None:
         super().__init__()
-        self.encoder = nn.Sequential(
-            nn.Linear(input_dim, hidden_dim),
-            nn.GELU(),
-            nn.Linear(hidden_dim, hidden_dim),
-            nn.GELU(),
-            nn.Linear(hidden_dim, latent_dim),
-        )
-        self.decoder = nn.Sequential(
-            nn.Linear(latent_dim, hidden_dim),
-            nn.GELU(),
-            nn.Linear(hidden_dim, hidden_dim),
-            nn.GELU(),
-            nn.Linear(hidden_dim, input_dim),
-        )
+        self.encoder = mlp(input_dim, hidden_dim, hidden_dim, latent_dim)
+        self.decoder = mlp(latent_dim, hidden_dim, hidden_dim, input_dim)
 
     def encode(self, values: torch.Tensor) -> torch.Tensor:
         """Return latents ``(..., latent_dim)`` of inputs ``(..., input_dim)``."""

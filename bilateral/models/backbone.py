@@ -16,6 +16,7 @@ from torch import nn
 
 from bilateral.config import StageOneConfig
 from bilateral.data import BODY_DIM, HAND_DIM, SINGLE_HAND_DIM
+from bilateral.models.layers import mlp
 from bilateral.models.memory import SpatialResidualMemory, TemporalMotionMemory
 from both2hands.models.layers import SinusoidalPositionalEncoding
 
@@ -36,10 +37,6 @@ class StageOneOutput:
 
     hands: torch.Tensor
     single_hand_features: torch.Tensor | None
-
-
-def _mlp(input_dim: int, dim: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(input_dim, dim), nn.GELU(), nn.Linear(dim, dim))
 
 
 def _encoder(config: StageOneConfig, layers: int) -> nn.TransformerEncoder:
@@ -99,9 +96,9 @@ class BilateralHandNetwork(nn.Module):
         super().__init__()
         self.config = config
         dim = config.dim
-        self.body_encoder = _mlp(BODY_DIM, dim)
+        self.body_encoder = mlp(BODY_DIM, dim, dim)
         self.positions = SinusoidalPositionalEncoding(dim)
-        self.disentangle = nn.ModuleList(_mlp(dim, dim) for _ in HANDS)
+        self.disentangle = nn.ModuleList(mlp(dim, dim, dim) for _ in HANDS)
         memory = dict(momentum=config.memory_momentum, temperature=config.memory_temperature)
         self.srm = (
             nn.ModuleList(SpatialResidualMemory(dim, config.srm_slots, **memory) for _ in HANDS)
@@ -120,7 +117,7 @@ class BilateralHandNetwork(nn.Module):
         self.hand_branches = nn.ModuleList(
             [first, first] if config.shared_hand_weights else [first, _HandBranch(config)]
         )
-        self.merge = _mlp(2 * dim, dim)
+        self.merge = mlp(2 * dim, dim, dim)
         decoder_layer = nn.TransformerDecoderLayer(
             dim, config.heads, config.ff_dim, config.dropout, batch_first=True, norm_first=True
         )
@@ -161,7 +158,7 @@ class BaselineHandNetwork(nn.Module):
     def __init__(self, config: StageOneConfig, frames: int = 64) -> None:
         super().__init__()
         self.config = config
-        self.body_encoder = _mlp(BODY_DIM, config.dim)
+        self.body_encoder = mlp(BODY_DIM, config.dim, config.dim)
         self.positions = SinusoidalPositionalEncoding(config.dim)
         self.transformer = _encoder(config, config.body_layers + config.decoder_layers)
         self.output_layer = nn.Linear(config.dim, HAND_DIM)
