@@ -60,3 +60,24 @@ def test_text_and_plugin_branch_are_blended(pipeline):
 def test_unknown_body_branch_lists_the_installed_ones(pipeline):
     with pytest.raises(ValueError, match="unknown body branch 'nope'.*installed body branches"):
         pipeline(body=demo_motion(10), body_branch="nope")
+
+
+def test_cli_generates_with_the_shipped_bilateral_branch(tmp_path, tiny_model_folder, capsys):
+    from both2hands.cli import main
+    from both2hands.motion import load_amass, save_amass
+
+    body = tmp_path / "body.npz"
+    save_amass(body, demo_motion(40))
+    out = tmp_path / "hands.npz"
+    args = ["generate", "--body", str(body), "--out", str(out), "--quiet"]
+    args += ["--checkpoint", str(tiny_model_folder), "--body-branch", "bilateral"]
+    assert main([*args, "--text", "make a fist", "--steps", "2"]) == 0
+    generated = load_amass(out)
+    assert generated.num_frames == 40 and np.isfinite(generated.hand_pose).all()
+    np.testing.assert_array_equal(generated.body_pose, load_amass(body).body_pose)
+    # Bad values are one line and exit status 2.
+    assert main([*args[:-1], "nope"]) == 2
+    assert "--body-branch nope: no such body branch" in capsys.readouterr().err
+    no_body = ["generate", "--text", "x", "--out", str(out), "--body-branch", "bilateral"]
+    assert main(no_body) == 2
+    assert "needs a body motion" in capsys.readouterr().err

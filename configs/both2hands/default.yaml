@@ -1,5 +1,7 @@
 # The CPU default shipped inside the package: the paper's architecture at a size that trains on a
-# 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d).
+# 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
+# text denoiser also attends to MiniLM's word tokens (text_tokens) and the blender trains on
+# sampled branch outputs (stage2_inputs); see docs/paper-vs-code.md.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
@@ -25,7 +27,10 @@ blend_loss:
   w_body: 0.8
   w_text: 0.2
 stage1_steps: 3000
-stage2_steps: 700
+stage2_steps: 1500
+stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
+stage2_windows: 2048
+stage2_sampler: dpm
 seed: 0
 mixed_precision: "no"
 log_every: 25
