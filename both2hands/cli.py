@@ -164,7 +164,14 @@ def _cmd_train(args: argparse.Namespace) -> None:
     config = load_train_config(args.config)
     if args.output_dir is not None:
         config = replace(config, output_dir=str(args.output_dir))
-    model = train(config, resume=not args.no_resume, show_progress=not args.quiet)
+    if args.stop_after is not None and args.stop_after < 1:
+        raise CommandError(f"--stop-after must be a positive step count, got {args.stop_after}.")
+    model = train(
+        config,
+        resume=not args.no_resume,
+        show_progress=not args.quiet,
+        stop_after=args.stop_after,
+    )
     print(f"model folder: {model}")
 
 
@@ -287,6 +294,13 @@ def build_parser() -> argparse.ArgumentParser:
         "--no-resume",
         action="store_true",
         help="start afresh even if the run folder has a saved state",
+    )
+    train.add_argument(
+        "--stop-after",
+        type=int,
+        default=None,
+        help="stop (resumably, with the state saved) once this many steps are done in total, "
+        "e.g. the stage-1 steps to branch off stage-2 variants",
     )
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(handler=_cmd_train)
