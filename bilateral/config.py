@@ -6,6 +6,7 @@ paper's Table 4); ``PSSConfig`` holds stage two (eqs. 3–9 of the paper and its
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
@@ -146,12 +147,28 @@ class DataConfig:
 
 @dataclass(frozen=True)
 class PhaseConfig:
-    """Optimisation of one training phase (Adam; paper: lr 0.003, batch 64)."""
+    """Optimisation of one training phase (Adam; paper: lr 0.003, batch 64).
+
+    ``schedule: cosine`` decays the learning rate from ``lr`` to 0 over the phase's steps (the
+    paper does not give a schedule; with a constant rate the last step's weights of a short
+    adversarial run were a lottery), ``constant`` keeps ``lr``.
+    """
 
     steps: int = 1000
     lr: float = 3e-3
     batch_size: int = 64
     grad_clip: float = 1.0
+    schedule: Literal["cosine", "constant"] = "cosine"
+
+    def __post_init__(self) -> None:
+        if self.schedule not in ("cosine", "constant"):
+            raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}.")
+
+    def learning_rate(self, step: int) -> float:
+        """Return the learning rate of the phase's step ``step`` (0-based)."""
+        if self.schedule == "constant" or self.steps <= 1:
+            return self.lr
+        return 0.5 * self.lr * (1 + math.cos(math.pi * step / self.steps))
 
 
 @dataclass(frozen=True)

@@ -85,6 +85,16 @@ def _phase_of(config: BilateralTrainConfig, step: int) -> str:
     raise ValueError(f"step {step} is past the end of training.")
 
 
+def _phase_start(config: BilateralTrainConfig, phase: str) -> int:
+    """Return the global step at which ``phase`` begins."""
+    return sum(getattr(config, name).steps for name in PHASES[: PHASES.index(phase)])
+
+
+def _set_learning_rate(optimizer: torch.optim.Optimizer, rate: float) -> None:
+    for group in optimizer.param_groups:
+        group["lr"] = rate
+
+
 def _share(accelerator: Accelerator, *tensors: torch.Tensor) -> list[torch.Tensor]:
     """Return this process's rows of each global-batch tensor, on its device."""
     rows = slice(accelerator.process_index, None, accelerator.num_processes)
@@ -229,6 +239,10 @@ def train(
         for module in (single, perceptual):
             module.train(phase == "autoencoders").requires_grad_(phase == "autoencoders")
         objective, optimizer = objectives[phase], optimizers[phase]
+        rate = settings.learning_rate(step - _phase_start(config, phase))
+        _set_learning_rate(optimizer, rate)
+        if phase == "stage_one":
+            _set_learning_rate(disc_optimizer, rate)
         objective.train()
         if phase == "stage_one":
             indices = torch.randint(0, len(data.bank), (settings.batch_size,), generator=generator)
@@ -253,9 +267,9 @@ def train(
         bar.update(1)
         if step % config.log_every == 0 or step == total:
             last = {name: float(value.detach()) for name, value in losses.items()}
-            rate = (step - started_step) / max(time.perf_counter() - started, 1e-9)
             bar.set_postfix(phase=phase, loss=f"{last['loss']:.4f}")
-            _log(run, {"step": step, "phase": phase, "steps_per_s": rate, **last})
+            speed = (step - started_step) / max(time.perf_counter() - started, 1e-9)
+            _log(run, {"step": step, "phase": phase, "lr": rate, "steps_per_s": speed, **last})
         if step % config.checkpoint_every == 0 or step == total:
             _save(run, step, prototypes_built)
             _export(run, step, last)

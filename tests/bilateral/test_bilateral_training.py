@@ -84,3 +84,14 @@ def test_unknown_key_names_the_key_and_the_file(tmp_path):
     path.write_text("model:\n  stage_one:\n    srm_slot: 3\n")
     with pytest.raises(ConfigError, match=r"bad.yaml.*'model.stage_one.srm_slot'"):
         load_bilateral_train_config(path)
+
+
+def test_cosine_schedule_decays_to_zero_over_the_phase(bilateral_dataset, tmp_path):
+    phase = PhaseConfig(steps=4, lr=1e-3)
+    rates = [phase.learning_rate(step) for step in range(4)]
+    assert rates[0] == 1e-3 and rates[2] == 0.5e-3 and rates[3] < rates[2]
+    assert PhaseConfig(steps=4, lr=1e-3, schedule="constant").learning_rate(3) == 1e-3
+    train(_recipe(bilateral_dataset, tmp_path / "run"), show_progress=False)
+    records = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").open()]
+    stage_one = [r["lr"] for r in records if r["phase"] == "stage_one"]
+    assert stage_one == [PhaseConfig(steps=3, lr=1e-3).learning_rate(k) for k in range(3)]
