@@ -171,7 +171,7 @@ def read_folder_document(
     format_name: str,
     format_version: str,
     error: type[ValueError] = CheckpointError,
-    kind: str = "a both2hands model",
+    kind: str = "model",
     hint: str = "",
 ) -> dict:
     """Return the ``config.json`` document of a weights folder after checking format and version.
@@ -182,9 +182,9 @@ def read_folder_document(
     path = Path(path)
     config_path = path / "config.json"
     if not path.is_dir():
-        raise error(f"{path}: folder not found.{hint}")
+        raise error(f"{path}: {kind} folder not found.{hint}")
     if not config_path.is_file():
-        raise error(f"{path}: not {kind} folder (no config.json).{hint}")
+        raise error(f"{path}: not a both2hands {kind} folder (no config.json).{hint}")
     try:
         document = json.loads(config_path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exception:

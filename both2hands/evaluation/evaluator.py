@@ -193,6 +193,6 @@ def _read_document(path: Path) -> dict[str, Any]:
         EVALUATOR_FORMAT,
         EVALUATOR_VERSION,
         error=EvaluatorError,
-        kind="an evaluator",
+        kind="evaluator",
         hint=" Train one with `both2hands evaluator train --data DIR --out DIR`.",
     )

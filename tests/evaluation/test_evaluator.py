@@ -71,7 +71,7 @@ def test_folder_round_trip_gives_identical_outputs(tiny_evaluator, clips, tmp_pa
 
 
 def test_bad_folders_fail_with_a_clear_message(tiny_evaluator, tmp_path) -> None:
-    with pytest.raises(EvaluatorError, match="not an evaluator folder"):
+    with pytest.raises(EvaluatorError, match="not a both2hands evaluator folder"):
         HandMotionEvaluator.load(tmp_path)
     other = HandMotionEvaluator.load(tiny_evaluator).save(tmp_path / "other")
     document = json.loads((other / "config.json").read_text())
