@@ -64,3 +64,15 @@ def test_long_motion_is_the_blend_of_its_windows(tmp_path):
     low = np.minimum(windows[0, 32:], windows[1, :32]) - 1e-5
     high = np.maximum(windows[0, 32:], windows[1, :32]) + 1e-5
     assert ((middle >= low) & (middle <= high)).all()
+
+
+def test_a_plugin_that_is_no_body_branch_is_refused(monkeypatch):
+    from importlib.metadata import EntryPoint
+
+    import both2hands.branches as branches
+
+    point = EntryPoint("broken", "builtins:str", branches.ENTRY_POINT_GROUP)
+    monkeypatch.setattr(branches, "entry_points", lambda group: [point])
+    assert branches.available_body_branches() == ["broken"]
+    with pytest.raises(ValueError, match=r"body branch 'broken' \(builtins:str\) returned str"):
+        load_body_branch("broken")

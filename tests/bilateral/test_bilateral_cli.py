@@ -43,7 +43,7 @@ def test_predict_several_samples_writes_numbered_files(
         (["--out", "hands.txt"], "ending in .npz"),
         (["--num-samples", "0"], "--num-samples must be at least 1"),
         (["--body", "missing.npz"], "missing.npz"),
-        (["--checkpoint", "no_such_model"], "no_such_model: folder not found"),
+        (["--checkpoint", "no_such_model"], "no_such_model: a bilateral model folder not found"),
     ],
 )
 def test_predict_bad_input_is_one_line_and_status_two(
@@ -59,6 +59,18 @@ def test_predict_bad_input_is_one_line_and_status_two(
     assert error.startswith("bilateral predict: error:") and message in error
     assert error.count("\n") == 1 and "Traceback" not in error
     assert not (tmp_path / "hands.npz").exists()
+
+
+def test_predict_refuses_a_one_frame_body(tmp_path, capsys):
+    from bilateral_helpers import random_motion
+
+    from both2hands.motion import save_amass
+
+    body = tmp_path / "one.npz"
+    save_amass(body, random_motion(1))
+    assert main(["predict", "--body", str(body), "--out", str(tmp_path / "h.npz")]) == 2
+    assert "has 1 frame; need at least 2" in capsys.readouterr().err
+    assert not (tmp_path / "h.npz").exists()
 
 
 def test_evaluate_reports_each_row_with_confidence_intervals(
