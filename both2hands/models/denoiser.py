@@ -4,8 +4,10 @@ Body-to-hand (eq. 5): each frame token embeds ``cat(X_B^t, C_B)``, the noisy glo
 the clean global body. Text-to-hand (eq. 9): frame tokens embed the noisy local hands ``x_T^t``
 and the text embedding is added to the timestep embedding, forming one prefix token (MDM).
 Beyond the paper, a text denoiser with ``text_tokens > 0`` also attends to the text encoder's
-per-token features (appended to the sequence as extra tokens), so that it can bind words such
-as "left" and "fist" to each other instead of reading them from one pooled vector.
+per-token features: every layer is then a decoder layer whose frames cross-attend to the words
+(after their self-attention), so that it can bind words such as "left" and "fist" to each other
+instead of reading them from one pooled vector, where "left hand fist, right hand relaxed" and
+"right hand fist, left hand relaxed" are nearly the same.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -84,22 +86,21 @@ class HandDenoiser(nn.Module):
             self.token_positions = SinusoidalPositionalEncoding(
                 config.latent_dim, config.text_tokens
             )
-            # Tells word tokens from frame tokens (whose positions share the same sinusoids).
-            self.token_type = nn.Parameter(torch.zeros(config.latent_dim))
+            # A memory slot that is never masked: a dropped text (guidance null) or a batch
+            # row of padding only still has something to attend to.
+            self.null_word = nn.Parameter(torch.zeros(config.latent_dim))
         self.positional_encoding = SinusoidalPositionalEncoding(
             config.latent_dim, config.max_frames + 1
         )
-        layer = nn.TransformerEncoderLayer(
-            config.latent_dim,
-            config.num_heads,
-            config.ff_dim,
-            config.dropout,
-            activation="gelu",
-            batch_first=True,
-        )
-        self.transformer = nn.TransformerEncoder(
-            layer, config.num_layers, enable_nested_tensor=False
-        )
+        sizes = (config.latent_dim, config.num_heads, config.ff_dim, config.dropout)
+        if config.text_tokens:
+            layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
+            self.transformer = nn.TransformerDecoder(layer, config.num_layers)
+        else:
+            layer = nn.TransformerEncoderLayer(*sizes, activation="gelu", batch_first=True)
+            self.transformer = nn.TransformerEncoder(
+                layer, config.num_layers, enable_nested_tensor=False
+            )
         self.output = nn.Linear(config.latent_dim, hand_width)
 
     @property
@@ -198,11 +199,17 @@ class HandDenoiser(nn.Module):
             word_features, word_padding = words
             if drop_text is not None:  # a dropped text hides its words too
                 word_padding = word_padding | drop_text[:, None]
-            if mask is None:
-                mask = word_padding.new_zeros(batch, frames + 1)
-            sequence = torch.cat((sequence, word_features), dim=1)
-            mask = torch.cat((mask, word_padding), dim=1)
-        hidden = self.transformer(sequence, src_key_padding_mask=mask)
+            null = self.null_word.to(word_features.dtype).expand(batch, 1, -1)
+            memory = torch.cat((null, word_features), dim=1)
+            memory_mask = torch.cat((word_padding.new_zeros(batch, 1), word_padding), dim=1)
+            hidden = self.transformer(
+                sequence,
+                memory,
+                tgt_key_padding_mask=mask,
+                memory_key_padding_mask=memory_mask,
+            )
+        else:
+            hidden = self.transformer(sequence, src_key_padding_mask=mask)
         output = self.output(hidden[:, 1 : 1 + frames])
         return rearrange(output, "b t (j f) -> b t j f", j=self.config.hand_joints)
 
@@ -220,5 +227,5 @@ class HandDenoiser(nn.Module):
         # Only the longest text of the batch needs computing (token rows are left-aligned).
         length = max(int((~padding).sum(1).max()), 1)
         words = self.token_projection(self.token_norm(text[:, 1 : 1 + length].float()))
-        words = self.token_positions(words.to(text.dtype)) + self.token_type.to(text.dtype)
+        words = self.token_positions(words.to(text.dtype))
         return text[:, 0], (words, padding[:, :length])
