@@ -224,6 +224,8 @@ def train(
         accelerator.load_state(str(state_dir))
         progress = json.loads((state_dir / _PROGRESS_FILE).read_text())
         step, prototypes_built = int(progress["step"]), bool(progress["prototypes_built"])
+    elif accelerator.is_main_process:
+        (output / "metrics.jsonl").unlink(missing_ok=True)  # a fresh run starts a fresh log
     full = sum(getattr(config, name).steps for name in PHASES)
     total = full if stop_after is None else min(stop_after, full)
     bar = tqdm(total=total, initial=step, desc="training", disable=not show_progress)

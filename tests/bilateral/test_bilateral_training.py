@@ -59,6 +59,10 @@ def test_resumed_run_equals_the_uninterrupted_one(bilateral_dataset, tmp_path):
     recipe = _recipe(bilateral_dataset, tmp_path / "parts")
     train(recipe, show_progress=False, stop_after=4)  # killed after the step-4 checkpoint
     resumed = train(recipe, show_progress=False)
+    lines = (tmp_path / "parts" / "metrics.jsonl").read_text().splitlines()
+    assert [json.loads(line)["step"] for line in lines] == list(range(1, 10))  # one log, no gap
+    train(recipe, show_progress=False, resume=False)  # a fresh run replaces the log
+    assert len((tmp_path / "parts" / "metrics.jsonl").read_text().splitlines()) == 9
     first, second = _weights(whole), _weights(resumed)
     assert first.keys() == second.keys()
     for key in first:
