@@ -7,7 +7,10 @@ Random weights (latency does not depend on them). Threads: ``--threads`` (defaul
 printed above it. PSS: perceptual encoding, prototype retrieval, the 6-step prior chain, the
 generator and the temporal smoothing.
 
-    python scripts/bench_bilateral.py [--threads N] [--repeats R]
+    python scripts/bench_bilateral.py [--threads N] [--repeats R] [--train-steps S]
+
+``--train-steps S`` also times S stage-one training steps of the paper recipe (batch 64 windows,
+all losses, generator and discriminator updates) and prints the median seconds per step.
 """
 
 from __future__ import annotations
@@ -42,10 +45,37 @@ def _pss(model: BilateralModel, initial: torch.Tensor) -> torch.Tensor:
     return model.networks["sampler"].sample(features, torch.Generator().manual_seed(0))
 
 
+def _train_step_seconds(config: BilateralConfig, networks: dict, steps: int) -> float:
+    """Return the median seconds of a paper-recipe stage-one step (batch 64, every loss)."""
+    from bilateral.models import MotionDiscriminator
+    from bilateral.training.objectives import StageOneObjective
+
+    stage = config.stage_one
+    objective = StageOneObjective(
+        networks["stage_one"].train().requires_grad_(True),
+        networks["single_hand_autoencoder"],
+        networks["perceptual_autoencoder"],
+        MotionDiscriminator(channels=stage.discriminator_dim),
+        stage,
+    )
+    optimizer = torch.optim.Adam(networks["stage_one"].parameters(), lr=3e-3)
+    body, hands = torch.randn(64, config.window, 24), torch.randn(64, config.window, 90)
+
+    def step() -> None:
+        losses = objective(body, hands)
+        optimizer.zero_grad()
+        losses["loss"].backward()
+        losses["disc"].backward()
+        optimizer.step()
+
+    return _median_ms(step, steps) / 1000
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=20)
+    parser.add_argument("--train-steps", type=int, default=0)
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     torch.manual_seed(0)
@@ -64,6 +94,9 @@ def main() -> None:
         pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
         print(f"batch={batch}: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample (64 frames)")
         results[batch] = (stage, pss)
+    if args.train_steps:
+        seconds = _train_step_seconds(config, model.networks, args.train_steps)
+        print(f"paper recipe stage-one training step (batch 64): {seconds:.2f} s")
     stage, pss = results[1]
     print(f"stage1_ms_per_seq={stage:.2f} pss_ms_per_sample={pss:.2f}")
 
