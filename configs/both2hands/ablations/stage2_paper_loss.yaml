@@ -28,7 +28,7 @@ blend_loss:
   mode: paper                   # ablation: the official blend loss (0.8 to X_B, 0.2 to X_T)
   w_body: 0.8
   w_text: 0.2
-stage1_steps: 3000
+stage1_steps: 2500
 stage2_steps: 1500
 stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
 stage2_windows: 2048

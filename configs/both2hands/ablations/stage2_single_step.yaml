@@ -28,7 +28,7 @@ blend_loss:
   mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
   w_body: 0.8
   w_text: 0.2
-stage1_steps: 3000
+stage1_steps: 2500
 stage2_steps: 1500
 stage2_inputs: single_step      # ablation: single-step predictions from noised ground truth (official)
 stage2_windows: 2048
