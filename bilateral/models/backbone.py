@@ -113,9 +113,10 @@ class BilateralHandNetwork(nn.Module):
             else None
         )
         self.body_transformer = _encoder(config, config.body_layers)
-        first = _HandBranch(config)
+        # Shared weights (Table 4's †): one branch registered once (so the state dict has no
+        # aliased tensors, which safetensors refuses) and used for both hands.
         self.hand_branches = nn.ModuleList(
-            [first, first] if config.shared_hand_weights else [first, _HandBranch(config)]
+            _HandBranch(config) for _ in range(1 if config.shared_hand_weights else len(HANDS))
         )
         self.merge = mlp(2 * dim, dim, dim)
         decoder_layer = nn.TransformerDecoderLayer(
@@ -140,7 +141,8 @@ class BilateralHandNetwork(nn.Module):
         single = torch.stack([mlp(body_features) for mlp in self.disentangle], dim=2)  # F_SH
         body_queries = self.body_transformer(self.positions(body_features))
         branches = []
-        for side, branch in enumerate(self.hand_branches):
+        for side in range(len(HANDS)):
+            branch = self.hand_branches[side % len(self.hand_branches)]
             hand = self._memories(single[:, :, side], body_features, side)
             branches.append(branch(body_queries, self.positions(hand)))
         merged = self.merge(torch.cat(branches, dim=-1))

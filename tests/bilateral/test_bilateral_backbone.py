@@ -69,13 +69,21 @@ def test_total_loss_is_equation_ten():
     torch.testing.assert_close(losses["loss"], expected)
 
 
-def test_shared_hand_weights_share_one_branch():
+def test_shared_hand_weights_share_one_branch(tmp_path):
+    from safetensors.torch import load_file, save_file
+
     shared = build_stage_one(replace(TINY_STAGE_ONE, shared_hand_weights=True))
     separate = build_stage_one(TINY_STAGE_ONE)
-    assert shared.hand_branches[0] is shared.hand_branches[1]
+    assert len(shared.hand_branches) == 1 and len(separate.hand_branches) == 2
     branch = sum(p.numel() for p in separate.hand_branches[1].parameters())
     total = sum(p.numel() for p in separate.parameters())
     assert sum(p.numel() for p in shared.parameters()) == total - branch
+    save_file(shared.state_dict(), str(tmp_path / "shared.safetensors"))  # no aliased tensors
+    assert load_file(str(tmp_path / "shared.safetensors")).keys() == shared.state_dict().keys()
+    calls = []
+    shared.hand_branches[0].register_forward_hook(lambda *_: calls.append(1))
+    shared.eval()(torch.randn(1, 64, 24))
+    assert len(calls) == 2  # both hands go through the one branch
 
 
 def test_tmm_before_srm_changes_the_order():
