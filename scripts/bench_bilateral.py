@@ -3,8 +3,8 @@ paper's sizes (C = 128, 3 MHA per branch and in the decoder) and PSS latency per
 
 Random weights (latency does not depend on them). Threads: ``--threads`` (default 1, as
 ``OMP_NUM_THREADS=1``). The last line reads ``stage1_ms_per_seq=<ms> pss_ms_per_sample=<ms>``
-(the batch-1 figures: one 64-frame sequence, one 64-frame sample); batch-16 throughput is
-printed above it. PSS: perceptual encoding, prototype retrieval, the 6-step prior chain, the
+(the batch-1 figures: one 64-frame sequence, one 64-frame sample); batch-16 throughput and the
+shipped (smaller) model's batch-1 figures are printed above it. PSS: perceptual encoding, prototype retrieval, the 6-step prior chain, the
 generator and the temporal smoothing.
 
     python scripts/bench_bilateral.py [--threads N] [--repeats R] [--train-steps S]
@@ -94,6 +94,16 @@ def main() -> None:
         pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
         print(f"batch={batch}: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample (64 frames)")
         results[batch] = (stage, pss)
+    from bilateral.checkpoint import load_bilateral_model
+
+    shipped = load_bilateral_model()
+    windows = torch.randn(1, shipped.config.window, 24)
+    with torch.no_grad():
+        stage = _median_ms(lambda: shipped.networks["stage_one"](windows), args.repeats)
+    pss = _median_ms(lambda: _pss(shipped, torch.randn(1, shipped.config.window, 90)), args.repeats)
+    print(
+        f"shipped model (C = {shipped.config.stage_one.dim}), batch=1: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample"
+    )
     if args.train_steps:
         seconds = _train_step_seconds(config, model.networks, args.train_steps)
         print(f"paper recipe stage-one training step (batch 64): {seconds:.2f} s")
