@@ -139,6 +139,7 @@ class DataConfig:
     source: str = "data/synthetic"
     """A synthetic dataset folder or a BOTH57M ``.p`` file."""
     train_split: str = "train"
+    """The split of a synthetic folder (ignored for a BOTH57M file, which has none)."""
     stride: int = 32
     """Frames between window starts (B2H: 64-frame windows overlapping by 32)."""
     max_clips: int | None = None

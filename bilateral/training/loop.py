@@ -66,7 +66,9 @@ def _load_data(config: BilateralTrainConfig, motions: Sequence[Motion] | None) -
     if motions is None:
         from both2hands.motion.dataset import load_clips
 
-        motions = load_clips(config.data.source, split=config.data.train_split)
+        source = Path(config.data.source)
+        split = config.data.train_split if source.is_dir() else None  # BOTH57M has no splits
+        motions = load_clips(source, split=split)
     if config.data.max_clips is not None:
         motions = motions[: config.data.max_clips]
     model = config.model

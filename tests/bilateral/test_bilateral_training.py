@@ -99,3 +99,12 @@ def test_cosine_schedule_decays_to_zero_over_the_phase(bilateral_dataset, tmp_pa
     records = [json.loads(line) for line in (tmp_path / "run" / "metrics.jsonl").open()]
     stage_one = [r["lr"] for r in records if r["phase"] == "stage_one"]
     assert stage_one == [PhaseConfig(steps=3, lr=1e-3).learning_rate(k) for k in range(3)]
+
+
+def test_training_reads_a_both57m_file(both57m_example_path, tmp_path):
+    recipe = _recipe(both57m_example_path, tmp_path / "run")
+    one = PhaseConfig(steps=1, lr=1e-3, batch_size=4)
+    recipe = replace(recipe, autoencoders=one, stage_one=one, stage_two=one)
+    folder = train(recipe, show_progress=False)
+    info = read_info(folder)
+    assert info["steps"] == 3 and info["windows"] > 0
