@@ -51,6 +51,35 @@ def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespac
     return pipe(body=body, body_branch=args.body_branch, **kwargs).hand_pose[0]
 
 
+def _breakdown(hand_poses: list[np.ndarray], requests: list) -> str:
+    """Return accuracy on symmetric / asymmetric requests and what the misses were."""
+    from both2hands.evaluation.gestures import HAND_SIDES
+
+    wanted = {(r.clip, r.hand): r.shape for r in requests}
+    counts = {"symmetric": [0, 0], "asymmetric": [0, 0]}
+    misses = {"relaxed": 0, "other hand's shape": 0, "other": 0}
+    for request in requests:
+        hand = hand_poses[request.clip][request.frames][
+            :, request.hand * 15 : request.hand * 15 + 15
+        ]
+        labels = classify_gestures(hand, side=HAND_SIDES[request.hand])
+        got = int(np.bincount(labels, minlength=len(GESTURE_NAMES)).argmax())
+        other = wanted.get((request.clip, 1 - request.hand))
+        kind = "symmetric" if other == request.shape else "asymmetric"
+        counts[kind][0] += got == request.shape
+        counts[kind][1] += 1
+        if got != request.shape:
+            if GESTURE_NAMES[got] == "relaxed":
+                misses["relaxed"] += 1
+            elif other is not None and got == other:
+                misses["other hand's shape"] += 1
+            else:
+                misses["other"] += 1
+    parts = [f"{k} {c}/{n}" for k, (c, n) in counts.items()]
+    parts.append("misses: " + ", ".join(f"{k} {v}" for k, v in misses.items()))
+    return "; ".join(parts)
+
+
 def _split_accuracy(
     pipe: Both2HandsPipeline, data: Path, split: str, max_clips: int, args: argparse.Namespace
 ) -> tuple[float, int]:
@@ -66,6 +95,7 @@ def _split_accuracy(
     hand_poses = [
         poses.get(index, np.zeros((clip.num_frames, 30, 3))) for index, clip in enumerate(clips)
     ]
+    print(f"  {split}: {_breakdown(hand_poses, requests)}")
     return requested_shape_accuracy(hand_poses, requests), len(requests)
 
 
