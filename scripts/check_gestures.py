@@ -25,7 +25,11 @@ import numpy as np
 
 from both2hands import Both2HandsPipeline
 from both2hands.evaluation import GESTURE_NAMES, classify_gestures
-from both2hands.evaluation.shape_requests import requested_shape_accuracy, shape_requests
+from both2hands.evaluation.shape_requests import (
+    requested_shape_accuracy,
+    requested_shape_labels,
+    shape_requests,
+)
 from both2hands.motion import Motion, load_motion
 from both2hands.motion.synthetic import load_synthetic_split
 
@@ -53,17 +57,10 @@ def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespac
 
 def _breakdown(hand_poses: list[np.ndarray], requests: list) -> str:
     """Return accuracy on symmetric / asymmetric requests and what the misses were."""
-    from both2hands.evaluation.gestures import HAND_SIDES
-
     wanted = {(r.clip, r.hand): r.shape for r in requests}
     counts = {"symmetric": [0, 0], "asymmetric": [0, 0]}
     misses = {"relaxed": 0, "other hand's shape": 0, "other": 0}
-    for request in requests:
-        hand = hand_poses[request.clip][request.frames][
-            :, request.hand * 15 : request.hand * 15 + 15
-        ]
-        labels = classify_gestures(hand, side=HAND_SIDES[request.hand])
-        got = int(np.bincount(labels, minlength=len(GESTURE_NAMES)).argmax())
+    for request, got in zip(requests, requested_shape_labels(hand_poses, requests), strict=True):
         other = wanted.get((request.clip, 1 - request.hand))
         kind = "symmetric" if other == request.shape else "asymmetric"
         counts[kind][0] += got == request.shape

@@ -19,7 +19,7 @@ from both2hands.evaluation.gestures import HAND_SIDES, classify_gestures
 from both2hands.motion import Motion
 from both2hands.motion.synthetic.shapes import NUM_GESTURES, NUM_HAND_JOINTS_ONE, key_index
 
-__all__ = ["ShapeRequest", "requested_shape_accuracy", "shape_requests"]
+__all__ = ["ShapeRequest", "requested_shape_accuracy", "requested_shape_labels", "shape_requests"]
 
 _TARGET = {"hold": "shape_a", "transition": "shape_b"}
 
@@ -62,6 +62,22 @@ def shape_requests(
     return requests
 
 
+def requested_shape_labels(
+    hand_poses: Sequence[np.ndarray], requests: Sequence[ShapeRequest]
+) -> np.ndarray:
+    """Return, per request, the classifier's most frequent label over the request's frames.
+
+    ``hand_poses[k]`` is clip ``k``'s axis-angle hands ``(frames, 30, 3)``.
+    """
+    labels = []
+    for request in requests:
+        joints = slice(request.hand * NUM_HAND_JOINTS_ONE, (request.hand + 1) * NUM_HAND_JOINTS_ONE)
+        hand = hand_poses[request.clip][request.frames][:, joints]
+        frame_labels = classify_gestures(hand, side=HAND_SIDES[request.hand])
+        labels.append(np.bincount(frame_labels, minlength=NUM_GESTURES).argmax())
+    return np.asarray(labels, dtype=np.int64)
+
+
 def requested_shape_accuracy(
     hand_poses: Sequence[np.ndarray], requests: Sequence[ShapeRequest]
 ) -> float:
@@ -72,10 +88,5 @@ def requested_shape_accuracy(
     """
     if not requests:
         raise ValueError("requested_shape_accuracy: no shape requests to score.")
-    correct = 0
-    for request in requests:
-        joints = slice(request.hand * NUM_HAND_JOINTS_ONE, (request.hand + 1) * NUM_HAND_JOINTS_ONE)
-        hand = hand_poses[request.clip][request.frames][:, joints]
-        labels = classify_gestures(hand, side=HAND_SIDES[request.hand])
-        correct += int(np.bincount(labels, minlength=NUM_GESTURES).argmax() == request.shape)
-    return correct / len(requests)
+    labels = requested_shape_labels(hand_poses, requests)
+    return float(np.mean(labels == np.array([request.shape for request in requests])))
