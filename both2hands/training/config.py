@@ -25,6 +25,18 @@ class DataConfig:
     """Clips shorter than this are skipped (shorter windows are padded and masked)."""
     max_clips: int | None = None
     """Use only the first N clips (quick experiments, tests)."""
+    balance_gestures: float = 0.0
+    """Draw training windows with probability growing as their hand shapes are rarer: a window's
+    weight is the mean over its frames and both hands of ``(f_label / f_max) ** -balance``, with
+    ``f`` the label's frequency among the training frames (unlabelled frames weigh 1). Needs
+    per-frame ``gesture_labels`` (the synthetic data has them). 0: uniform windows (the paper);
+    1: every shape equally often."""
+
+    def __post_init__(self) -> None:
+        if self.balance_gestures < 0:
+            raise ValueError(
+                f"data.balance_gestures must be non-negative, got {self.balance_gestures}."
+            )
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from both2hands.geometry import NormalizationStats, Skeleton
@@ -121,6 +122,34 @@ class FeatureBank:
         width = max(len(row) for row in text_rows)
         self.text_ids = torch.tensor([row + [-1] * (width - len(row)) for row in text_rows])
         self.last_frames = torch.tensor(last_frames)
+        labels = [motion.extras.get("gesture_labels") for motion in clips]
+        self.gesture_labels = (
+            torch.cat([torch.as_tensor(np.asarray(label), dtype=torch.long) for label in labels])
+            if all(label is not None for label in labels)
+            else None
+        )
+        """``(total frames, 2)`` per-frame gesture label of each hand (-1: none), or None when
+        a clip has no ``gesture_labels``."""
+
+    def window_weights(self, balance: float) -> torch.Tensor:
+        """Return each window's sampling weight ``(windows,)`` for ``DataConfig.balance_gestures``.
+
+        A frame's hand weighs ``(f_label / f_max) ** -balance``, ``f`` the label's frequency over
+        all frames and hands (unlabelled: 1); a window weighs the mean over its real frames.
+        """
+        if self.gesture_labels is None:
+            raise ValueError(
+                "data.balance_gestures needs per-frame gesture_labels in every training clip "
+                "(synthetic data has them; BOTH57M and AMASS clips do not): set it to 0."
+            )
+        labels = self.gesture_labels
+        counts = torch.bincount(labels[labels >= 0]).double()
+        per_label = (counts / counts.max()).clamp_min(1e-12) ** -balance
+        per_label[counts == 0] = 1.0
+        frame = torch.where(labels >= 0, per_label[labels.clamp_min(0)], 1.0).mean(1)
+        cumulative = torch.cat((frame.new_zeros(1), frame.cumsum(0)))
+        ends = self.starts + self.lengths
+        return ((cumulative[ends] - cumulative[self.starts]) / self.lengths).float()
 
     def __len__(self) -> int:
         return int(self.starts.numel())

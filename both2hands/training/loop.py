@@ -100,6 +100,8 @@ class _Run:
     diffusion: MotionDiffusion
     skeleton: Skeleton
     output: Path
+    window_weights: torch.Tensor | None = None
+    """Sampling weight of each window (``data.balance_gestures``); None: uniform."""
     sampled: SampledBranchOutputs | None = None
     """Stage-2 branch outputs (``stage2_inputs: sampled``), once built."""
 
@@ -147,11 +149,20 @@ def _global_draw(run: _Run, step: int, stage: int) -> tuple:
     sampled = run.sampled if stage == 2 else None
     size = run.config.optim.batch_size
     branches = None
+    weights = run.window_weights
     if sampled is None:
-        indices = torch.randint(0, len(run.bank), (size,), generator=generator)
+        if weights is None:
+            indices = torch.randint(0, len(run.bank), (size,), generator=generator)
+        else:
+            indices = torch.multinomial(weights, size, replacement=True, generator=generator)
         batch = run.bank.batch(indices, generator=generator)
     else:
-        rows = torch.randint(0, len(sampled), (size,), generator=generator)
+        if weights is None:
+            rows = torch.randint(0, len(sampled), (size,), generator=generator)
+        else:
+            rows = torch.multinomial(
+                weights[sampled.windows], size, replacement=True, generator=generator
+            )
         batch = run.bank.batch(sampled.windows[rows], generator=generator)
         batch = replace(batch, text_index=sampled.text_index[rows])
         branches = (sampled.hands_body[rows], sampled.hands_text[rows])
@@ -270,6 +281,7 @@ def _prepare_run(
     text_table = _encode_texts(config, bank.texts, show_progress and accelerator.is_main_process)
     text_denoiser = HandDenoiser(config.model.text_denoiser)
     text_denoiser.set_text_statistics(text_table)
+    balance = config.data.balance_gestures
     return _Run(
         accelerator=accelerator,
         config=config,
@@ -281,6 +293,7 @@ def _prepare_run(
         diffusion=MotionDiffusion(config.model.diffusion),
         skeleton=skeleton,
         output=output,
+        window_weights=bank.window_weights(balance) if balance > 0 else None,
     )
 
 

@@ -1,7 +1,6 @@
-# The CPU default shipped inside the package: the paper's architecture at a size that trains on a
-# 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
-# text denoiser also attends to MiniLM's word tokens (text_tokens) and the blender trains on
-# sampled branch outputs (stage2_inputs); see docs/paper-vs-code.md.
+# Binding experiment (docs/results.md, quality gate): the default text denoiser (frame tokens).
+# Stage 1 only, 600 steps, with a tiny body denoiser so that the text branch takes the time;
+# measured with the text branch alone (check_gestures.py --body-branch none).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 32, num_layers: 1, num_heads: 4, ff_dim: 64, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
