@@ -4,8 +4,10 @@ paper's sizes (C = 128, 3 MHA per branch and in the decoder) and PSS latency per
 Random weights (latency does not depend on them). Threads: ``--threads`` (default 1, as
 ``OMP_NUM_THREADS=1``). The last line reads ``stage1_ms_per_seq=<ms> pss_ms_per_sample=<ms>``
 (the batch-1 figures: one 64-frame sequence, one 64-frame sample); batch-16 throughput and the
-shipped (smaller) model's batch-1 figures are printed above it. PSS: perceptual encoding, prototype retrieval, the 6-step prior chain, the
-generator and the temporal smoothing.
+shipped (smaller) model's batch-1 figures are printed above it. Every figure is the median
+wall time; the stage-one lines also give the median CPU time of the process (all its threads),
+which is what a busy machine inflates least. PSS: perceptual encoding, prototype retrieval, the
+6-step prior chain, the generator and the temporal smoothing.
 
     python scripts/bench_bilateral.py [--threads N] [--repeats R] [--train-steps S]
 
@@ -28,14 +30,20 @@ from bilateral.model import BilateralModel, build_networks
 
 
 def _median_ms(function: Callable[[], object], repeats: int) -> float:
+    return _median_wall_and_cpu_ms(function, repeats)[0]
+
+
+def _median_wall_and_cpu_ms(function: Callable[[], object], repeats: int) -> tuple[float, float]:
+    """Return the median wall and process-CPU milliseconds of a call (after 3 warm-up calls)."""
     for _ in range(3):
         function()
-    times = []
+    wall, cpu = [], []
     for _ in range(repeats):
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.process_time()
         function()
-        times.append((time.perf_counter() - started) * 1000)
-    return statistics.median(times)
+        wall.append((time.perf_counter() - started) * 1000)
+        cpu.append((time.process_time() - started_cpu) * 1000)
+    return statistics.median(wall), statistics.median(cpu)
 
 
 def _pss(model: BilateralModel, initial: torch.Tensor) -> torch.Tensor:
@@ -89,10 +97,14 @@ def main() -> None:
     for batch in (1, 16):
         windows = torch.randn(batch, config.window, 24)
         with torch.no_grad():
-            stage = _median_ms(lambda w=windows: stage_one(w), args.repeats) / batch
+            wall, cpu = _median_wall_and_cpu_ms(lambda w=windows: stage_one(w), args.repeats)
+        stage = wall / batch
         initial = torch.randn(batch, config.window, 90)
         pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
-        print(f"batch={batch}: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample (64 frames)")
+        print(
+            f"batch={batch}: stage one {stage:.2f} ms/seq (CPU {cpu / batch:.2f} ms), "
+            f"PSS {pss:.2f} ms/sample (64 frames)"
+        )
         results[batch] = (stage, pss)
     from bilateral.checkpoint import load_bilateral_model
 

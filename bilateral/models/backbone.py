@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 from bilateral.config import StageOneConfig
@@ -46,6 +47,52 @@ def _encoder(config: StageOneConfig, layers: int) -> nn.TransformerEncoder:
     return nn.TransformerEncoder(layer, layers, enable_nested_tensor=False)
 
 
+def _attend(
+    attention: nn.MultiheadAttention, query: torch.Tensor, context: torch.Tensor
+) -> torch.Tensor:
+    """Return ``attention(query, context, context)`` ``(batch, frames, dim)`` straight via SDPA.
+
+    The same projections, scaled dot-product attention and dropout as ``nn.MultiheadAttention``
+    (batch first, packed in-projection, no masks), whose fast path takes self-attention only:
+    cross-attention went through its Python reference (argument checks, a copy of the key and
+    value projections). ``query is context`` projects once (self-attention).
+    """
+    dim, heads = attention.embed_dim, attention.num_heads
+    if query is context:
+        projected = F.linear(query, attention.in_proj_weight, attention.in_proj_bias)
+        queries, keys, values = projected.unflatten(-1, (3, heads, -1)).permute(2, 0, 3, 1, 4)
+    else:
+        weight_q, weight_kv = attention.in_proj_weight.split([dim, 2 * dim])
+        bias_q, bias_kv = attention.in_proj_bias.split([dim, 2 * dim])
+        queries = F.linear(query, weight_q, bias_q).unflatten(-1, (heads, -1)).transpose(1, 2)
+        projected = F.linear(context, weight_kv, bias_kv)
+        keys, values = projected.unflatten(-1, (2, heads, -1)).permute(2, 0, 3, 1, 4)
+    dropout = attention.dropout if attention.training else 0.0
+    attended = F.scaled_dot_product_attention(queries, keys, values, dropout_p=dropout)
+    # Frames-major in memory, as nn.MultiheadAttention returns it: a dropout on the result
+    # draws its mask in memory order, so the same seed then drops the same elements.
+    attended = attention.out_proj(attended.permute(2, 0, 1, 3).flatten(2))
+    return attended.transpose(0, 1)
+
+
+def _decode(
+    decoder: nn.TransformerDecoder, target: torch.Tensor, memory: torch.Tensor
+) -> torch.Tensor:
+    """Return ``decoder(target, memory)`` ``(batch, frames, dim)`` (norm-first layers, no masks).
+
+    The layers' own modules in their own order (dropout included), with both attentions
+    through ``_attend``. The ``nn.TransformerDecoder`` stays for its initialisation and its
+    weight names (saved models load unchanged); its forward has no fast path.
+    """
+    for layer in decoder.layers:
+        normed = layer.norm1(target)
+        target = target + layer.dropout1(_attend(layer.self_attn, normed, normed))
+        target = target + layer.dropout2(_attend(layer.multihead_attn, layer.norm2(target), memory))
+        hidden = layer.dropout(layer.activation(layer.linear1(layer.norm3(target))))
+        target = target + layer.dropout3(layer.linear2(hidden))
+    return target
+
+
 class _CrossAttention(nn.Module):
     """One MHA block: queries ``(batch, frames, dim)`` attend keys/values of another stream."""
 
@@ -67,8 +114,7 @@ class _CrossAttention(nn.Module):
     def forward(self, query: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
         """Return the updated queries ``(batch, frames, dim)``."""
         context = self.norm_context(context)
-        attended, _ = self.attention(self.norm_query(query), context, context, need_weights=False)
-        query = query + attended
+        query = query + _attend(self.attention, self.norm_query(query), context)
         return query + self.feed_forward(self.norm_ff(query))
 
 
@@ -146,7 +192,7 @@ class BilateralHandNetwork(nn.Module):
             hand = self._memories(single[:, :, side], body_features, side)
             branches.append(branch(body_queries, self.positions(hand)))
         merged = self.merge(torch.cat(branches, dim=-1))
-        decoded = self.decoder(merged, body_queries)
+        decoded = _decode(self.decoder, merged, body_queries)
         hands = torch.cat([layer(decoded) for layer in self.output_layers], dim=-1)
         return StageOneOutput(hands=hands, single_hand_features=single)
 

@@ -14,6 +14,9 @@ from torch import nn
 
 __all__ = ["SlotMemory", "SpatialResidualMemory", "TemporalMotionMemory"]
 
+_OUTER_PRODUCT_ELEMENTS = 1 << 18
+"""Outer-product elements SRM builds at once (1 MiB of float32: 16 frames at C = 128)."""
+
 
 class SlotMemory(nn.Module):
     """A bank of ``slots`` vectors ``(slots, dim)`` with a soft read and a momentum write.
@@ -80,12 +83,47 @@ class SpatialResidualMemory(nn.Module):
             hand: single-hand features ``F_SH`` ``(batch, frames, dim)``.
             body: body features ``F_B`` ``(batch, frames, dim)``, the memory queries.
         """
-        residual = self.memory.read(body)
-        dependency = torch.softmax(residual[..., :, None] * hand[..., None, :], dim=-1)
-        following = hand + torch.einsum("bti,btij->btj", hand, dependency)
+        # Frame t's result becomes frame t + 1's feature: the last frame's would be dropped.
+        current = hand[:, :-1]
+        following = current + _spatial_dependency(current, self.memory.read(body[:, :-1]))
         if self.training:
             self.memory.update(body, hand)
-        return torch.cat((hand[:, :1], following[:, :-1]), dim=1)
+        return torch.cat((hand[:, :1], following), dim=1)
+
+
+def _spatial_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """Return ``F_SH ⊗ softmax(F_Δ′ ⊗ F_SH)`` ``(..., dim)`` of features and reads ``(..., dim)``.
+
+    Every frame's ``(dim, dim)`` outer product and softmax are 64 KiB each at C = 128, a whole
+    window's 4 MiB each. Built for the whole batch at once, those buffers came as fresh pages
+    from the system on every call (about 4,000 page faults per paper-size window, both hands)
+    and cost more than the exponentials. They are built a few frames at a time instead, and
+    without autograd every chunk reuses one block, which the allocator then hands back call
+    after call (a few faults per window). Each frame's values are the same either way.
+    """
+    dim = hand.shape[-1]
+    frames = max(1, _OUTER_PRODUCT_ELEMENTS // (dim * dim))
+    hand_rows, residual_rows = hand.reshape(-1, dim), residual.reshape(-1, dim)
+    if torch.is_grad_enabled():  # out= buffers have no gradient: a fresh pair per chunk
+        pieces = zip(hand_rows.split(frames), residual_rows.split(frames), strict=True)
+        return torch.cat([_frames_dependency(*piece) for piece in pieces]).reshape(hand.shape)
+    rows = hand_rows.shape[0]
+    workspace = hand.new_empty(2, min(frames, rows), dim, dim)
+    result = torch.empty_like(hand_rows)
+    for start in range(0, rows, frames):
+        features = hand_rows[start : start + frames]
+        reads = residual_rows[start : start + frames]
+        outer, dependency = workspace[:, : features.shape[0]]
+        torch.mul(reads[:, :, None], features[:, None, :], out=outer)
+        torch.softmax(outer, dim=-1, out=dependency)
+        torch.bmm(features[:, None, :], dependency, out=result[start : start + frames, None])
+    return result.reshape(hand.shape)
+
+
+def _frames_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+    """Return ``_spatial_dependency`` of frames ``(frames, dim)`` (differentiable)."""
+    dependency = torch.softmax(residual[:, :, None] * hand[:, None, :], dim=-1)
+    return torch.bmm(hand[:, None, :], dependency)[:, 0]
 
 
 class TemporalMotionMemory(nn.Module):

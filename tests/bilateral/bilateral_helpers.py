@@ -52,3 +52,41 @@ def write_tiny_bilateral(folder: Path, pss: bool = True, seed: int = 0) -> Path:
     hands = torch.from_numpy(motion.hand_pose.reshape(80, 90)).float()
     model = BilateralModel(config, BilateralStats.fit(body, hands), build_networks(config))
     return save_bilateral_model(folder, model)
+
+
+def reference_srm(srm, hand: torch.Tensor, body: torch.Tensor) -> torch.Tensor:
+    """Return SRM ``(batch, frames, dim)`` as first written: eq. 2 for every frame at once."""
+    residual = srm.memory.read(body)
+    dependency = torch.softmax(residual[..., :, None] * hand[..., None, :], dim=-1)
+    following = hand + torch.einsum("bti,btij->btj", hand, dependency)
+    if srm.training:
+        srm.memory.update(body, hand)
+    return torch.cat((hand[:, :1], following[:, :-1]), dim=1)
+
+
+def reference_stage_one(network, body: torch.Tensor) -> torch.Tensor:
+    """Return the hands ``(batch, frames, 90)`` of a full stage-one network, computed the way
+    it was before its inference was optimised: SRM by ``reference_srm``, every attention and
+    the decoder through the stock ``nn.MultiheadAttention`` and ``nn.TransformerDecoder``.
+
+    Memories in the default order (SRM then TMM) and one branch per hand.
+    """
+    body_features = network.body_encoder(body)
+    single = torch.stack([mlp(body_features) for mlp in network.disentangle], dim=2)
+    body_queries = network.body_transformer(network.positions(body_features))
+    branches = []
+    for side, branch in enumerate(network.hand_branches):
+        hand = reference_srm(network.srm[side], single[:, :, side], body_features)
+        hand = network.tmm[side](hand, body_features)
+        keys_values = branch.hand_transformer(network.positions(hand))
+        query = body_queries
+        for block in branch.cross:
+            context = block.norm_context(keys_values)
+            attended, _ = block.attention(
+                block.norm_query(query), context, context, need_weights=False
+            )
+            query = query + attended
+            query = query + block.feed_forward(block.norm_ff(query))
+        branches.append(query)
+    decoded = network.decoder(network.merge(torch.cat(branches, dim=-1)), body_queries)
+    return torch.cat([layer(decoded) for layer in network.output_layers], dim=-1)

@@ -1,12 +1,17 @@
-"""Stage one: every Table 4 switch builds, predicts the right shape and trains (finite grads)."""
+"""Stage one: every Table 4 switch builds, predicts the right shape and trains (finite grads);
+the forward (attention straight via SDPA, SRM in chunks) is the reference computation."""
 
+import copy
 from dataclasses import replace
 
 import pytest
 import torch
-from bilateral_helpers import TINY_STAGE_ONE
+from bilateral_helpers import TINY_STAGE_ONE, reference_stage_one
+from torch import nn
 
+from bilateral.config import StageOneConfig
 from bilateral.models import MLPAutoencoder, MotionDiscriminator, build_stage_one
+from bilateral.models.backbone import _attend, _decode
 from bilateral.training.objectives import StageOneObjective
 
 VARIANTS = {
@@ -93,3 +98,61 @@ def test_tmm_before_srm_changes_the_order():
     network.tmm[0].register_forward_hook(lambda *_: calls.append("tmm"))
     network(torch.randn(1, 64, 24))
     assert calls == ["tmm", "srm"]
+
+
+@pytest.mark.parametrize("training", [False, True])
+@pytest.mark.parametrize("kind", ["self", "cross"])
+def test_attend_is_multihead_attention(kind, training):
+    torch.manual_seed(0)
+    attention = nn.MultiheadAttention(16, 4, dropout=0.5, batch_first=True).train(training)
+    query = torch.randn(3, 10, 16)
+    context = query if kind == "self" else torch.randn(3, 7, 16)
+    torch.manual_seed(1)
+    expected, _ = attention(query, context, context, need_weights=False)
+    torch.manual_seed(1)  # the same dropout masks: same draws, same memory layout
+    actual = _attend(attention, query, context)
+    torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-6)
+    assert actual.stride() == expected.stride()
+
+
+@pytest.mark.parametrize("training", [False, True])
+def test_decode_is_the_transformer_decoder(training):
+    torch.manual_seed(0)
+    network = build_stage_one(TINY_STAGE_ONE).train(training)
+    target, memory = torch.randn(2, 64, 16), torch.randn(2, 64, 16)
+    torch.manual_seed(1)
+    expected = network.decoder(target, memory)
+    torch.manual_seed(1)
+    torch.testing.assert_close(
+        _decode(network.decoder, target, memory), expected, rtol=1e-5, atol=1e-6
+    )
+
+
+def test_paper_size_forward_is_the_reference_computation():
+    torch.manual_seed(0)
+    network = build_stage_one(StageOneConfig(), frames=64).eval()
+    body = torch.randn(3, 64, 24)
+    with torch.no_grad():
+        actual = network(body).hands
+        expected = reference_stage_one(network, body)
+    torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-5)
+
+
+def test_training_forward_is_the_reference_computation():
+    torch.manual_seed(0)
+    network = build_stage_one(replace(TINY_STAGE_ONE, srm_slots=4)).train()
+    reference = copy.deepcopy(network)
+    body = torch.randn(4, 64, 24)
+    torch.manual_seed(1)  # dropout on: the same seed must draw the same masks
+    actual = network(body).hands
+    torch.manual_seed(1)
+    expected = reference_stage_one(reference, body)
+    torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-5)
+    actual.square().mean().backward()
+    expected.square().mean().backward()
+    for (name, parameter), other in zip(
+        network.named_parameters(), reference.parameters(), strict=True
+    ):
+        torch.testing.assert_close(parameter.grad, other.grad, rtol=1e-4, atol=1e-6, msg=name)
+    for (name, bank), other in zip(network.named_buffers(), reference.buffers(), strict=True):
+        torch.testing.assert_close(bank, other, msg=name)  # the memories' momentum updates

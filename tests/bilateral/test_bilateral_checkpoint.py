@@ -1,16 +1,18 @@
-"""Model folders: round trip, refusal of other formats and of corrupt or mismatched files."""
+"""Model folders: round trip, refusal of other formats and of corrupt or mismatched files; the
+shipped model still predicts what the reference computation does."""
 
 import json
 
 import pytest
 import torch
-from bilateral_helpers import random_motion
+from bilateral_helpers import random_motion, reference_stage_one
 
 from bilateral.checkpoint import (
     BilateralCheckpointError,
     load_bilateral_model,
     save_bilateral_model,
 )
+from bilateral.data import upper_body
 from bilateral.model import NETWORKS
 
 
@@ -58,3 +60,14 @@ def test_config_that_does_not_match_the_weights_is_refused(tiny_bilateral_folder
         BilateralCheckpointError, match="the config expects|do not match the config"
     ):
         load_bilateral_model(folder)
+
+
+def test_shipped_model_predicts_as_before_the_fast_inference():
+    model = load_bilateral_model()  # bilateral/assets/default_model
+    motion = random_motion(100)
+    body = model.stats.body.normalize(torch.from_numpy(upper_body(motion)).float()[None, :64])
+    network = model.networks["stage_one"]
+    with torch.no_grad():
+        torch.testing.assert_close(
+            network(body).hands, reference_stage_one(network, body), rtol=1e-5, atol=1e-5
+        )

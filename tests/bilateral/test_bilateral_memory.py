@@ -1,9 +1,12 @@
 """Slot memories, SRM and TMM against hand-computed values."""
 
+import pytest
 import torch
 import torch.nn.functional as F
+from bilateral_helpers import reference_srm
 
 from bilateral.models import SlotMemory, SpatialResidualMemory, TemporalMotionMemory
+from bilateral.models import memory as memory_module
 
 
 def test_read_is_softmax_of_cosine_over_temperature():
@@ -64,3 +67,32 @@ def test_memories_pass_gradients_to_queries():
     body = torch.randn(1, 3, 4, requires_grad=True)
     srm(torch.randn(1, 3, 4), body).sum().backward()
     assert body.grad is not None and torch.isfinite(body.grad).all() and body.grad.abs().sum() > 0
+
+
+@pytest.mark.parametrize("grad", [False, True])
+@pytest.mark.parametrize("frames_per_chunk", [1, 3, None])
+def test_srm_is_equation_two_on_every_frame(monkeypatch, grad, frames_per_chunk):
+    dim = 8
+    if frames_per_chunk is not None:  # 30 rows in several chunks (of 3: the last one short)
+        monkeypatch.setattr(memory_module, "_OUTER_PRODUCT_ELEMENTS", frames_per_chunk * dim**2)
+    torch.manual_seed(0)
+    srm = SpatialResidualMemory(dim=dim, slots=5, momentum=0.8, temperature=0.1).eval()
+    hand, body = torch.randn(3, 11, dim), torch.randn(3, 11, dim)
+    with torch.set_grad_enabled(grad):
+        torch.testing.assert_close(srm(hand, body), reference_srm(srm, hand, body))
+
+
+def test_srm_at_paper_width_is_equation_two():
+    torch.manual_seed(0)
+    srm = SpatialResidualMemory(dim=128, slots=64, momentum=0.8, temperature=0.1).eval()
+    hand, body = 0.2 * torch.randn(2, 40, 128), torch.randn(2, 40, 128)  # 78 frames: 5 chunks
+    with torch.no_grad():
+        torch.testing.assert_close(srm(hand, body), reference_srm(srm, hand, body))
+
+
+def test_srm_of_one_frame_keeps_it():
+    srm = SpatialResidualMemory(dim=4, slots=3, momentum=0.8, temperature=0.1).eval()
+    hand = torch.randn(2, 1, 4)
+    for grad in (False, True):
+        with torch.set_grad_enabled(grad):
+            torch.testing.assert_close(srm(hand, torch.randn(2, 1, 4)), hand)
