@@ -138,7 +138,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
 def _cmd_evaluate(args: argparse.Namespace) -> None:
     from both2hands.evaluation.protocol import ProtocolConfig, run_protocol
 
-    config = ProtocolConfig(split=args.split, max_clips=args.max_clips)
+    config = ProtocolConfig(split=args.split, max_clips=args.max_clips, num_steps=args.num_steps)
     run_protocol(
         args.checkpoint,
         args.data,
@@ -318,6 +318,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-clips", type=int, default=None, help="evaluate only the first N clips"
     )
     evaluate.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default=None)
+    evaluate.add_argument(
+        "--num-steps",
+        type=int,
+        default=None,
+        help="sampler steps (default: dpm 20, ddim 50, ddpm 1000)",
+    )
     evaluate.add_argument("--replications", type=int, default=None, help="default 20")
     evaluate.add_argument("--quick", action="store_true", help="a smoke test of about two minutes")
     evaluate.add_argument("--out", type=Path, default=None, help="write results.json here")

@@ -26,7 +26,7 @@ from torch import nn
 
 from both2hands.checkpoint import load_weights, read_folder_document, write_weights_folder
 from both2hands.config import ConfigError, config_from_dict, config_to_dict
-from both2hands.evaluation.features import ClipFeatures, clip_features, pad_sequences
+from both2hands.evaluation.features import ClipFeatures, clips_features, pad_sequences
 from both2hands.evaluation.networks import (
     EvaluatorConfig,
     HandAutoencoder,
@@ -92,7 +92,7 @@ class HandMotionEvaluator:
 
     def features(self, motions: Sequence[Motion]) -> list[ClipFeatures]:
         """Return the evaluator inputs of each motion, computed on the evaluator's skeleton."""
-        return [clip_features(motion, self.skeleton) for motion in motions]
+        return clips_features(motions, self.skeleton)
 
     @torch.inference_mode()
     def embed_features(self, retrieval: Sequence[torch.Tensor]) -> torch.Tensor:

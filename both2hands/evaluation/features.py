@@ -10,22 +10,38 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 from einops import rearrange
 
 from both2hands.geometry import (
     LEFT_WRIST,
     RIGHT_WRIST,
+    MotionFeatures,
     Skeleton,
+    axis_angle_to_matrix,
     matrix_to_rot6d,
+    motion_features,
     rot6d_to_matrix,
 )
 from both2hands.motion import Motion
 
-__all__ = ["ClipFeatures", "clip_features", "pad_sequences", "wrist_relative_hands"]
+__all__ = [
+    "ClipFeatures",
+    "clip_features",
+    "clips_features",
+    "motions_features",
+    "pad_sequences",
+    "wrist_relative_hands",
+]
+
+_FRAMES_PER_CALL = 4096
+"""Frames of several motions put through one FK call: enough that FK's fixed cost per call (a
+few dozen small tensor operations per tree level) no longer counts, few enough that each float32
+intermediate stays under 8 MB (the fastest of 1,024–16,384 frames on the 2-core CPU)."""
 
 
 def wrist_relative_hands(body_global: torch.Tensor, hands_global: torch.Tensor) -> torch.Tensor:
@@ -55,13 +71,78 @@ class ClipFeatures:
     """Each hand's local features ``x_T`` ``(frames, 2, 135)``, left then right."""
 
 
-def clip_features(motion: Motion, skeleton: Skeleton) -> ClipFeatures:
-    """Return the retrieval and autoencoder features of a motion on ``skeleton`` (one FK pass)."""
-    features = motion.features(skeleton)
+def _evaluator_inputs(features: MotionFeatures) -> ClipFeatures:
     return ClipFeatures(
         retrieval=wrist_relative_hands(features.body_global, features.hands_global),
         hands_local=rearrange(features.hands_local, "t (hand joint) f -> t hand (joint f)", hand=2),
     )
+
+
+def clip_features(motion: Motion, skeleton: Skeleton) -> ClipFeatures:
+    """Return the retrieval and autoencoder features of a motion on ``skeleton`` (one FK pass)."""
+    return _evaluator_inputs(motion.features(skeleton))
+
+
+def clips_features(motions: Sequence[Motion], skeleton: Skeleton) -> list[ClipFeatures]:
+    """Return ``clip_features`` of each motion, computed on many motions' frames at once."""
+    result = []
+    for lengths, features in _grouped_features(motions, skeleton):
+        inputs = _evaluator_inputs(features)
+        result += [
+            ClipFeatures(*parts)
+            for parts in zip(
+                inputs.retrieval.split(lengths), inputs.hands_local.split(lengths), strict=True
+            )
+        ]
+    return result
+
+
+def motions_features(motions: Sequence[Motion], skeleton: Skeleton) -> list[MotionFeatures]:
+    """Return ``Motion.features(skeleton)`` (float32) of each motion, computed many at once."""
+    result = []
+    for lengths, features in _grouped_features(motions, skeleton):
+        result += [
+            MotionFeatures(*parts)
+            for parts in zip(
+                features.body_global.split(lengths),
+                features.hands_global.split(lengths),
+                features.hands_local.split(lengths),
+                strict=True,
+            )
+        ]
+    return result
+
+
+def _grouped_features(
+    motions: Sequence[Motion], skeleton: Skeleton
+) -> Iterator[tuple[list[int], MotionFeatures]]:
+    """Yield the frame counts of consecutive motions and the features of their frames, joined.
+
+    Every feature of a frame depends on that frame alone, so the frames of consecutive motions
+    go through FK together: the same values as one call per motion, without paying the fixed
+    cost of each call once per clip.
+    """
+    for group in _consecutive_groups([m.num_frames for m in motions], _FRAMES_PER_CALL):
+        chunk = motions[group]
+        rotations = axis_angle_to_matrix(
+            torch.as_tensor(np.concatenate([m.axis_angles() for m in chunk]), dtype=torch.float32)
+        )
+        translation = torch.as_tensor(
+            np.concatenate([m.root_translation for m in chunk]), dtype=torch.float32
+        )
+        yield [m.num_frames for m in chunk], motion_features(rotations, skeleton, translation)
+
+
+def _consecutive_groups(sizes: Sequence[int], limit: int) -> Iterator[slice]:
+    """Yield slices of consecutive items whose sizes sum to at most ``limit`` (one item if larger)."""
+    first = 0
+    while first < len(sizes):
+        stop, total = first + 1, sizes[first]
+        while stop < len(sizes) and total + sizes[stop] <= limit:
+            total += sizes[stop]
+            stop += 1
+        yield slice(first, stop)
+        first = stop
 
 
 def pad_sequences(sequences: Sequence[torch.Tensor]) -> tuple[torch.Tensor, torch.Tensor]:

@@ -21,6 +21,7 @@ import torch
 
 from both2hands.checkpoint import LoadedModel
 from both2hands.diffusion import MotionDiffusion
+from both2hands.evaluation.features import motions_features
 from both2hands.geometry import (
     HAND_JOINTS,
     PARENTS,
@@ -106,14 +107,14 @@ def generate_rows(
     ``conditions`` order, for the clip's own body.
     """
     config, networks, stats = model.config, model.networks, model.stats
-    bodies = []
     for condition in conditions:
         if condition.motion.fps != config.fps:
             raise ValueError(
                 f"{condition.motion.source}: {condition.motion.fps} fps; the model runs at "
                 f"{config.fps} fps (resample the evaluation clips first)."
             )
-        bodies.append(condition.motion.features(model.skeleton).body_global)
+    features = motions_features([condition.motion for condition in conditions], model.skeleton)
+    bodies = [clip.body_global for clip in features]
     windows = [
         _Window(index, start, min(config.window, body.shape[0]))
         for index, body in enumerate(bodies)

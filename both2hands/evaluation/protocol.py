@@ -32,7 +32,6 @@ import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
-from both2hands.evaluation.features import ClipFeatures
 from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
 from both2hands.evaluation.metrics import (
     GaussianStats,
@@ -136,31 +135,72 @@ class _Reference:
 
 
 @dataclass(frozen=True)
+class _Row:
+    """What a row's scores read of its hands (one sample per clip), and the scores that depend
+    on nothing else: not on the texts, batches or pairs of a replication."""
+
+    motion: torch.Tensor  # (clips, embed_dim) unit motion embeddings
+    hand_means: torch.Tensor  # (clips, 2 * autoencoder_latent) FHD features averaged over frames
+    paired: dict[str, float]  # fid, l2, fhd, mpjre_deg, gesture_accuracy, mpjre_6d_x57
+
+
+@dataclass(frozen=True)
 class _Split:
     clips: list[Motion]
     requests: list[ShapeRequest]
-    features: list[ClipFeatures]
     rotations: torch.Tensor  # (total frames, 30, 3, 3) ground-truth local hand rotations
+    real: _Row  # scored once: the ground truth is the same in every replication
 
 
 def _load_split(
-    folder: Path, split: str, max_clips: int | None, evaluator: HandMotionEvaluator
+    folder: Path,
+    split: str,
+    max_clips: int | None,
+    evaluator: HandMotionEvaluator,
+    reference: _Reference,
 ) -> _Split:
     from both2hands.motion.synthetic.store import read_split
 
     data = read_split(folder, split)
     count = len(data.records) if max_clips is None else min(max_clips, len(data.records))
     clips = [data.clip(k, f"{folder}#{data.records[k]['index']}") for k in range(count)]
-    return _Split(
-        clips=clips,
-        requests=shape_requests(data.records[:count], clips),
-        features=evaluator.features(clips),
-        rotations=_rotations([clip.hand_pose for clip in clips]),
-    )
+    requests = shape_requests(data.records[:count], clips)
+    hand_poses = [clip.hand_pose for clip in clips]
+    rotations = _rotations(hand_poses)
+    real = _row(evaluator, reference, clips, hand_poses, requests, rotations)
+    return _Split(clips=clips, requests=requests, rotations=rotations, real=real)
 
 
 def _rotations(hand_poses: list[np.ndarray]) -> torch.Tensor:
     return axis_angle_to_matrix(torch.from_numpy(np.concatenate(hand_poses)))
+
+
+def _row(
+    evaluator: HandMotionEvaluator,
+    reference: _Reference,
+    clips: list[Motion],
+    hand_poses: list[np.ndarray],
+    requests: list[ShapeRequest],
+    target_rotations: torch.Tensor,
+) -> _Row:
+    """Return the ``_Row`` of hands ``(frames, 30, 3)`` put on each clip's body.
+
+    ``target_rotations`` are the clips' ground-truth local hand rotations (L2, MPJRE).
+    """
+    motions = [clip.with_hands(pose) for clip, pose in zip(clips, hand_poses, strict=True)]
+    features = evaluator.features(motions)
+    rotations = _rotations(hand_poses)
+    motion = evaluator.embed_features([f.retrieval for f in features])
+    hands = [evaluator.hand_features(f.hands_local) for f in features]
+    paired = {
+        "fid": frechet_distance(gaussian_stats(motion), reference.motion),
+        "l2": hand_pose_l2(rotations, target_rotations),
+        "fhd": frechet_distance(gaussian_stats(torch.cat(hands)), reference.hands),
+        "mpjre_deg": mpjre_degrees(rotations, target_rotations),
+        "gesture_accuracy": requested_shape_accuracy(hand_poses, requests),
+        "mpjre_6d_x57": mpjre_6d_scaled(rotations, target_rotations),
+    }
+    return _Row(motion, torch.stack([h.mean(0) for h in hands]), paired)
 
 
 def _reference(
@@ -208,11 +248,17 @@ def _open(
 
         model_text_encoder = CachedTextEncoder(build_text_encoder(model.config.text_encoder))
     reference, reference_splits = _reference(folder, config.split, evaluator)
+    split = _load_split(folder, config.split, config.max_clips, evaluator, reference)
+    # Every text a replication can draw, encoded once: the model's input first, because a
+    # shared cache keeps its sentence row for the evaluator as well.
+    candidates = list(dict.fromkeys(text for clip in split.clips for text in clip.texts["hand"]))
+    model.networks["text_denoiser"].encode_text(model_text_encoder, candidates)
+    evaluator.embed_texts(candidates)
     return _Context(
         model=model,
         evaluator=evaluator,
         model_text_encoder=model_text_encoder,
-        split=_load_split(folder, config.split, config.max_clips, evaluator),
+        split=split,
         reference=reference,
         reference_splits=reference_splits,
         config=config,
@@ -220,49 +266,38 @@ def _open(
 
 
 def _score(
-    context: _Context,
-    hand_poses: list[np.ndarray],
-    text_embeddings: torch.Tensor,
-    seed: list[int],
-    generated: bool,
+    context: _Context, row: _Row, text_embeddings: torch.Tensor, seed: list[int]
 ) -> dict[str, float]:
-    """Return every metric but MultiModality of one sample ``(frames, 30, 3)`` per clip.
+    """Return every metric but MultiModality of a row.
 
     ``seed`` seeds the R-precision batches and the diversity pairs; the same seed for every row
     of a replication makes the rows see the same batches and pairs.
     """
-    evaluator, split, reference, config = (
-        context.evaluator,
-        context.split,
-        context.reference,
-        context.config,
-    )
+    config = context.config
     rng = np.random.default_rng(seed)
-    features = (
-        evaluator.features([c.with_hands(p) for c, p in zip(split.clips, hand_poses, strict=True)])
-        if generated
-        else split.features
-    )
-    motion = evaluator.embed_features([f.retrieval for f in features])
-    hands = [evaluator.hand_features(f.hands_local) for f in features]
-    top = r_precision(text_embeddings, motion, rng, batch_size=config.r_precision_batch)
-    rotations = _rotations(hand_poses) if generated else split.rotations
+    top = r_precision(text_embeddings, row.motion, rng, batch_size=config.r_precision_batch)
     return {
         "r_precision_top1": top[0],
         "r_precision_top2": top[1],
         "r_precision_top3": top[2],
-        "fid": frechet_distance(gaussian_stats(motion), reference.motion),
-        "mm_dist": multimodal_distance(text_embeddings, motion),
-        "diversity": diversity(motion, rng, config.diversity_pairs),
-        "l2": hand_pose_l2(rotations, split.rotations),
-        "fhd": frechet_distance(gaussian_stats(torch.cat(hands)), reference.hands),
-        "mpjre_deg": mpjre_degrees(rotations, split.rotations),
-        "gesture_accuracy": requested_shape_accuracy(hand_poses, split.requests),
-        "mpjre_6d_x57": mpjre_6d_scaled(rotations, split.rotations),
-        "fhd_diversity": diversity(
-            torch.stack([h.mean(0) for h in hands]), rng, config.hand_diversity_pairs
-        ),
+        "mm_dist": multimodal_distance(text_embeddings, row.motion),
+        "diversity": diversity(row.motion, rng, config.diversity_pairs),
+        "fhd_diversity": diversity(row.hand_means, rng, config.hand_diversity_pairs),
+        **row.paired,
     }
+
+
+def _generated_row(context: _Context, hand_poses: list[np.ndarray]) -> _Row:
+    """Return the ``_Row`` of generated hands ``(frames, 30, 3)``, one per clip of the split."""
+    split = context.split
+    return _row(
+        context.evaluator,
+        context.reference,
+        split.clips,
+        hand_poses,
+        split.requests,
+        split.rotations,
+    )
 
 
 def _generate(
@@ -323,11 +358,16 @@ def _replicate(
     texts = [clip.texts["hand"][rng.integers(len(clip.texts["hand"]))] for clip in clips]
     text_embeddings = context.evaluator.embed_texts(texts)
     generated = _generate(context, texts, np.arange(len(clips)), 1, int(rng.integers(2**31)))
-    hand_sets = {"real": [clip.hand_pose for clip in clips]}
-    hand_sets.update({row: [poses[0] for poses in generated[row]] for row in GENERATED_ROWS})
+    rows = {"real": context.split.real}
+    rows.update(
+        {
+            row: _generated_row(context, [poses[0] for poses in generated[row]])
+            for row in GENERATED_ROWS
+        }
+    )
     scores = {
-        row: _score(context, poses, text_embeddings, [config.seed, replication, 1], row != "real")
-        for row, poses in hand_sets.items()
+        row: _score(context, scored, text_embeddings, [config.seed, replication, 1])
+        for row, scored in rows.items()
     }
     if with_multimodality:
         for row, value in _multimodality(context, texts, rng).items():
@@ -378,12 +418,15 @@ def run_protocol(
     config = config.quick() if quick else config
     say = log or (lambda line: None)
     context = _open(checkpoint, data_dir, evaluator_dir, config)
+    setup_seconds = time.perf_counter() - started
     mm_replications = (
         config.replications if config.mm_replications is None else config.mm_replications
     )
-    values = []
+    values, replication_seconds = [], []
     for replication in range(config.replications):
+        clock = time.perf_counter()
         values.append(_replicate(context, replication, replication < mm_replications))
+        replication_seconds.append(round(time.perf_counter() - clock, 1))
         elapsed = time.perf_counter() - started
         say(f"replication {replication + 1}/{config.replications} done ({elapsed:.0f} s)")
     result = ProtocolResult(
@@ -397,6 +440,9 @@ def run_protocol(
             "shape_requests": len(context.split.requests),
             "reference_splits": context.reference_splits,
             "seconds": round(time.perf_counter() - started, 1),
+            "setup_seconds": round(setup_seconds, 1),
+            "replication_seconds": replication_seconds,
+            "threads": torch.get_num_threads(),
         },
     )
     say(format_table(result))

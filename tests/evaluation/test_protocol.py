@@ -1,12 +1,16 @@
-"""The protocol end to end with a tiny model and evaluator: table, results.json, real-row values."""
+"""The protocol end to end with a tiny model and evaluator: table, results.json, real-row values,
+caches, the command line."""
 
 from __future__ import annotations
 
 import json
 
 import pytest
+import torch
 
+from both2hands.cli import main
 from both2hands.evaluation import METRICS, ROWS, ProtocolConfig, format_table, run_protocol
+from both2hands.evaluation.protocol import _generated_row, _open, _replicate, _score
 
 CONFIG = ProtocolConfig(replications=5, mm_conditions=3, mm_samples=2, mm_pairs=2, num_steps=2)
 
@@ -78,3 +82,55 @@ def test_quick_mode_shrinks_the_protocol() -> None:
     quick = ProtocolConfig().quick()
     assert (quick.max_clips, quick.replications, quick.mm_replications) == (64, 3, 1)
     assert quick.sampler == "dpm"
+
+
+@pytest.fixture(scope="module")
+def context(tiny_model, tiny_dataset, tiny_evaluator):
+    return _open(tiny_model, tiny_dataset, tiny_evaluator, CONFIG)
+
+
+def test_cached_real_row_scores_as_if_scored_afresh(context) -> None:
+    fresh = _generated_row(context, [clip.hand_pose for clip in context.split.clips])
+    cached = context.split.real
+    assert torch.equal(cached.motion, fresh.motion)
+    assert torch.equal(cached.hand_means, fresh.hand_means)
+    assert cached.paired == fresh.paired
+    texts = context.evaluator.embed_texts([clip.texts["hand"][0] for clip in context.split.clips])
+    assert _score(context, cached, texts, [0, 1]) == _score(context, fresh, texts, [0, 1])
+
+
+def test_a_replication_does_not_depend_on_the_ones_before(
+    tiny_model, tiny_dataset, tiny_evaluator
+) -> None:
+    # Every candidate text is encoded when the protocol opens, so no replication's text
+    # embeddings depend on which texts earlier replications happened to draw first.
+    alone = _replicate(_open(tiny_model, tiny_dataset, tiny_evaluator, CONFIG), 2, False)
+    context = _open(tiny_model, tiny_dataset, tiny_evaluator, CONFIG)
+    candidates = {text for clip in context.split.clips for text in clip.texts["hand"]}
+    assert candidates <= set(context.evaluator.text_encoder.texts)
+    _replicate(context, 0, False)
+    assert _replicate(context, 2, False) == alone
+
+
+def test_results_record_the_time_of_each_replication(result) -> None:
+    _, document, _ = result
+    assert len(document["replication_seconds"]) == 2
+    assert all(seconds >= 0 for seconds in document["replication_seconds"])
+    assert 0 <= document["setup_seconds"] <= document["seconds"]
+    assert document["threads"] >= 1
+
+
+def test_cli_passes_the_number_of_sampler_steps(
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, capsys
+) -> None:
+    out = tmp_path / "results.json"
+    main(
+        [
+            "evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
+            "--evaluator", str(tiny_evaluator), "--sampler", "ddim", "--num-steps", "2",
+            "--replications", "1", "--quick", "--out", str(out),
+        ]
+    )  # fmt: skip
+    document = json.loads(out.read_text())
+    assert (document["config"]["sampler"], document["config"]["num_steps"]) == ("ddim", 2)
+    assert "sampler ddim-2" in capsys.readouterr().out

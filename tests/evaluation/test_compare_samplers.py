@@ -1,0 +1,44 @@
+"""scripts/compare_samplers.py with a tiny model: one protocol run per sampler and clip count."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+from both2hands.evaluation import ProtocolConfig, run_protocol
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "compare_samplers.py"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("compare_samplers", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_each_sampler_is_the_protocol_on_its_clips(
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, capsys
+) -> None:
+    out = tmp_path / "samplers.json"
+    _script().main(
+        [
+            "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
+            "--evaluator", str(tiny_evaluator), "--clips", "40", "--replications", "2", "--ddpm-clips", "32",
+            "--samplers", "ddpm-3,dpm-2", "--out", str(out),
+        ]
+    )  # fmt: skip
+    entries = json.loads(out.read_text())["samplers"]
+    assert [(e["sampler"], e["num_steps"], e["clips"], e["replications"]) for e in entries] == [
+        ("ddpm", 3, 32, 1),
+        ("dpm", 2, 40, 2),
+        ("dpm", 2, 32, 1),  # DPM again on DDPM's clips and replications
+    ]
+    assert all(entry["seconds_per_replication"] > 0 for entry in entries)
+    config = ProtocolConfig(max_clips=32, replications=1, mm_replications=0, num_steps=2)
+    expected = run_protocol(tiny_model, tiny_dataset, tiny_evaluator, config=config, log=None)
+    assert entries[2]["rows"] == json.loads(json.dumps(expected.rows))
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1].startswith("ddpm-3") and "[DDPM: fewer clips or replications]" in lines[1]
+    assert len([line for line in lines if " clips  R@3 " in line]) == 3
