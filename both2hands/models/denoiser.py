@@ -7,10 +7,7 @@ Beyond the paper, a text denoiser with ``text_tokens > 0`` also attends to the t
 per-token features: every layer is then a decoder layer whose frames cross-attend to the words
 (after their self-attention), so that it can bind words such as "left" and "fist" to each other
 instead of reading them from one pooled vector, where "left hand fist, right hand relaxed" and
-"right hand fist, left hand relaxed" are nearly the same. With ``hand_tokens`` each frame is
-two tokens, the left hand's and the right hand's (own embedding and output layers, a learned
-hand-identity vector, the frame's position), so that a hand's token asks the words about itself
-instead of one frame token carrying both hands' requests.
+"right hand fist, left hand relaxed" are nearly the same.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -41,10 +38,6 @@ class DenoiserConfig:
     """Width of the text embedding added to the timestep token (0 for no text condition)."""
     text_tokens: int = 0
     """Per-token text features the denoiser attends to (0: the pooled embedding only, as the paper)."""
-    hand_tokens: bool = False
-    """One token per hand per frame instead of one per frame (beyond the paper; see module doc)."""
-    hand_queries: bool = False
-    """One token per hand per frame instead of one per frame (beyond the paper; see module doc)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -64,13 +57,6 @@ class DenoiserConfig:
                 f"text_tokens must be 0, or positive for a text denoiser (text_dim > 0), got "
                 f"text_tokens={self.text_tokens} with text_dim={self.text_dim}."
             )
-        if self.hand_queries and not self.text_tokens:
-            raise ValueError("hand_queries needs text_tokens > 0 (it changes the word attention).")
-        if self.hand_tokens and self.hand_joints % 2:
-            raise ValueError(
-                f"hand_tokens needs the joints of two hands (an even hand_joints), got "
-                f"{self.hand_joints}."
-            )
         if not 0.0 <= self.condition_dropout < 1.0:
             raise ValueError(f"condition_dropout must be in [0, 1), got {self.condition_dropout}.")
 
@@ -83,18 +69,7 @@ class HandDenoiser(nn.Module):
         self.config = config
         hand_width = config.hand_joints * config.feature_dim
         body_width = config.body_joints * config.feature_dim
-        if config.hand_tokens:
-            one_hand = hand_width // 2
-            # Hands are mirror images in the feature space, so each has its own linear maps;
-            # the body condition (body branch) is embedded once and added to both hand tokens.
-            self.hand_embeddings = nn.ModuleList(
-                nn.Linear(one_hand, config.latent_dim) for _ in range(2)
-            )
-            self.hand_identity = nn.Parameter(torch.randn(2, config.latent_dim) * 0.02)
-            if body_width:
-                self.body_embedding = nn.Linear(body_width, config.latent_dim)
-        else:
-            self.input_embedding = nn.Linear(hand_width + body_width, config.latent_dim)
+        self.input_embedding = nn.Linear(hand_width + body_width, config.latent_dim)
         self.timestep_embedding = TimestepEmbedding(config.latent_dim)
         if config.text_dim:
             self.text_projection = nn.Linear(config.text_dim, config.latent_dim)
@@ -118,9 +93,7 @@ class HandDenoiser(nn.Module):
             config.latent_dim, config.max_frames + 1
         )
         sizes = (config.latent_dim, config.num_heads, config.ff_dim, config.dropout)
-        if config.hand_queries:
-            self.transformer = _HandQueryDecoder(config)
-        elif config.text_tokens:
+        if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.transformer = nn.TransformerDecoder(layer, config.num_layers)
         else:
@@ -128,12 +101,7 @@ class HandDenoiser(nn.Module):
             self.transformer = nn.TransformerEncoder(
                 layer, config.num_layers, enable_nested_tensor=False
             )
-        if config.hand_tokens:
-            self.hand_outputs = nn.ModuleList(
-                nn.Linear(config.latent_dim, hand_width // 2) for _ in range(2)
-            )
-        else:
-            self.output = nn.Linear(config.latent_dim, hand_width)
+        self.output = nn.Linear(config.latent_dim, hand_width)
 
     @property
     def uses_body(self) -> bool:
@@ -196,9 +164,14 @@ class HandDenoiser(nn.Module):
                 (classifier-free guidance); by default sampled with ``condition_dropout`` in
                 training and never at inference.
         """
-        batch, frames = noisy_hands.shape[:2]
-        if self.uses_body and body is None:
-            raise ValueError("This denoiser is body-conditioned: pass body (batch, frames, 22, 9).")
+        batch = noisy_hands.shape[0]
+        tokens = rearrange(noisy_hands, "b t j f -> b t (j f)")
+        if self.uses_body:
+            if body is None:
+                raise ValueError(
+                    "This denoiser is body-conditioned: pass body (batch, frames, 22, 9)."
+                )
+            tokens = torch.cat((tokens, rearrange(body, "b t j f -> b t (j f)")), dim=-1)
         prefix = self.timestep_embedding(timesteps.expand(batch))
         words = None
         if self.uses_text:
@@ -216,13 +189,12 @@ class HandDenoiser(nn.Module):
             if drop_text is not None:
                 text = torch.where(drop_text[:, None], self.null_text.to(text.dtype), text)
             prefix = prefix + self.text_projection((text - self.text_shift) / self.text_scale)
-        per_frame = 2 if self.config.hand_tokens else 1
-        prefix = prefix + self.positional_encoding.table[0].to(prefix.dtype)
-        sequence = torch.cat((prefix[:, None], self._embed_frames(noisy_hands, body)), dim=1)
+        frames = tokens.shape[1]
+        sequence = torch.cat((prefix[:, None], self.input_embedding(tokens)), dim=1)
+        sequence = self.positional_encoding(sequence)
         mask = None
         if padding_mask is not None:
-            frame_mask = padding_mask.repeat_interleave(per_frame, dim=1)
-            mask = torch.cat((padding_mask.new_zeros(batch, 1), frame_mask), dim=1)
+            mask = torch.cat((padding_mask.new_zeros(batch, 1), padding_mask), dim=1)
         if words is not None:
             word_features, word_padding = words
             if drop_text is not None:  # a dropped text hides its words too
@@ -238,45 +210,8 @@ class HandDenoiser(nn.Module):
             )
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
-        hidden = hidden[:, 1 : 1 + per_frame * frames]
-        if self.config.hand_tokens:
-            hidden = rearrange(hidden, "b (t h) d -> b t h d", h=2)
-            output = torch.cat(
-                [layer(hidden[:, :, h]) for h, layer in enumerate(self.hand_outputs)], -1
-            )
-        else:
-            output = self.output(hidden)
+        output = self.output(hidden[:, 1 : 1 + frames])
         return rearrange(output, "b t (j f) -> b t j f", j=self.config.hand_joints)
-
-    def _embed_frames(self, noisy_hands: torch.Tensor, body: torch.Tensor | None) -> torch.Tensor:
-        """Return the frame tokens ``(batch, frames · tokens per frame, latent)`` with positions.
-
-        Position 0 is the prefix token's; frame ``t`` is at position ``1 + t`` (both of its hand
-        tokens with ``hand_tokens``, left then right).
-        """
-        frames = noisy_hands.shape[1]
-        table = self.positional_encoding.table
-        if frames + 1 > table.shape[0]:
-            raise ValueError(
-                f"Sequence of {frames} frames exceeds the positional table ({table.shape[0] - 1})."
-            )
-        positions = table[1 : 1 + frames].to(noisy_hands.dtype)
-        if not self.config.hand_tokens:
-            tokens = rearrange(noisy_hands, "b t j f -> b t (j f)")
-            if body is not None:
-                tokens = torch.cat((tokens, rearrange(body, "b t j f -> b t (j f)")), dim=-1)
-            return self.input_embedding(tokens) + positions
-        half = self.config.hand_joints // 2
-        hands = [
-            layer(rearrange(noisy_hands[:, :, h * half : (h + 1) * half], "b t j f -> b t (j f)"))
-            for h, layer in enumerate(self.hand_embeddings)
-        ]
-        tokens = torch.stack(hands, dim=2) + self.hand_identity + positions[:, None]
-        if body is not None:
-            tokens = (
-                tokens + self.body_embedding(rearrange(body, "b t j f -> b t (j f)"))[:, :, None]
-            )
-        return rearrange(tokens, "b t h d -> b (t h) d")
 
     def _split_text(
         self, text: torch.Tensor
@@ -294,72 +229,3 @@ class HandDenoiser(nn.Module):
         words = self.token_projection(self.token_norm(text[:, 1 : 1 + length].float()))
         words = self.token_positions(words.to(text.dtype))
         return text[:, 0], (words, padding[:, :length])
-
-
-class _HandQueryDecoderLayer(nn.Module):
-    """A post-norm decoder layer whose word attention asks twice per token, once per hand.
-
-    Self-attention and feed-forward are those of ``nn.TransformerDecoderLayer``; in the
-    cross-attention each token's query is offset by a learned left- or right-hand vector and the
-    two answers are merged by their own linear map, so the hands can read different words.
-    """
-
-    def __init__(self, config: DenoiserConfig) -> None:
-        super().__init__()
-        width = config.latent_dim
-        self.self_attention = nn.MultiheadAttention(
-            width, config.num_heads, dropout=config.dropout, batch_first=True
-        )
-        self.word_attention = nn.MultiheadAttention(
-            width, config.num_heads, dropout=config.dropout, batch_first=True
-        )
-        self.hand_queries = nn.Parameter(torch.randn(2, width) * 0.02)
-        self.merge = nn.Linear(2 * width, width)
-        self.feed_forward = nn.Sequential(
-            nn.Linear(width, config.ff_dim),
-            nn.GELU(),
-            nn.Dropout(config.dropout),
-            nn.Linear(config.ff_dim, width),
-        )
-        self.norms = nn.ModuleList(nn.LayerNorm(width) for _ in range(3))
-        self.dropout = nn.Dropout(config.dropout)
-
-    def forward(
-        self,
-        sequence: torch.Tensor,
-        memory: torch.Tensor,
-        padding_mask: torch.Tensor | None,
-        memory_mask: torch.Tensor | None,
-    ) -> torch.Tensor:
-        attended, _ = self.self_attention(
-            sequence, sequence, sequence, key_padding_mask=padding_mask, need_weights=False
-        )
-        sequence = self.norms[0](sequence + self.dropout(attended))
-        queries = rearrange(sequence[:, :, None] + self.hand_queries, "b n h d -> b (n h) d")
-        answers, _ = self.word_attention(
-            queries, memory, memory, key_padding_mask=memory_mask, need_weights=False
-        )
-        answers = rearrange(answers, "b (n h) d -> b n (h d)", h=2)
-        sequence = self.norms[1](sequence + self.dropout(self.merge(answers)))
-        return self.norms[2](sequence + self.dropout(self.feed_forward(sequence)))
-
-
-class _HandQueryDecoder(nn.Module):
-    """A stack of ``_HandQueryDecoderLayer`` called like ``nn.TransformerDecoder``."""
-
-    def __init__(self, config: DenoiserConfig) -> None:
-        super().__init__()
-        self.layers = nn.ModuleList(
-            _HandQueryDecoderLayer(config) for _ in range(config.num_layers)
-        )
-
-    def forward(
-        self,
-        sequence: torch.Tensor,
-        memory: torch.Tensor,
-        tgt_key_padding_mask: torch.Tensor | None = None,
-        memory_key_padding_mask: torch.Tensor | None = None,
-    ) -> torch.Tensor:
-        for layer in self.layers:
-            sequence = layer(sequence, memory, tgt_key_padding_mask, memory_key_padding_mask)
-        return sequence

@@ -1,6 +1,6 @@
-# Binding experiment (docs/results.md, quality gate): the default text denoiser (frame tokens).
-# Stage 1 only, 600 steps, with a tiny body denoiser so that the text branch takes the time;
-# measured with the text branch alone (check_gestures.py --body-branch none).
+# Gesture-balance experiment (docs/results.md, quality gate): the baseline (baseline_600.yaml) with
+# data.balance_gestures: 1.0. Stage 1 only, 600 steps, tiny body denoiser; measured with the
+# text branch alone (check_gestures.py --body-branch none).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 32, num_layers: 1, num_heads: 4, ff_dim: 64, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
@@ -14,6 +14,7 @@ data:
   train_split: train
   stride: 30
   min_frames: 30
+  balance_gestures: 1.0
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
@@ -34,4 +35,4 @@ seed: 0
 mixed_precision: "no"
 log_every: 25
 checkpoint_every: 300
-output_dir: runs/exp/A
+output_dir: runs/exp/balance_1.0_600

@@ -1,9 +1,9 @@
-# Binding experiment (docs/results.md, quality gate): hand_tokens: one token per hand per frame (3.3x the step time; stopped, not measured).
+# Text-branch experiments baseline (docs/results.md, quality gate): the default text denoiser.
 # Stage 1 only, 600 steps, with a tiny body denoiser so that the text branch takes the time;
 # measured with the text branch alone (check_gestures.py --body-branch none).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 32, num_layers: 1, num_heads: 4, ff_dim: 64, dropout: 0.1}
-  text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1, hand_tokens: true}
+  text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
@@ -34,4 +34,4 @@ seed: 0
 mixed_precision: "no"
 log_every: 25
 checkpoint_every: 300
-output_dir: runs/exp/B
+output_dir: runs/exp/baseline_600
