@@ -4,7 +4,10 @@ paper's sizes (C = 128, 3 MHA per branch and in the decoder) and PSS latency per
 Random weights (latency does not depend on them). Threads: ``--threads`` (default 1, as
 ``OMP_NUM_THREADS=1``). The last line reads ``stage1_ms_per_seq=<ms> pss_ms_per_sample=<ms>``
 (the batch-1 figures: one 64-frame sequence, one 64-frame sample); batch-16 throughput and the
-shipped (smaller) model's batch-1 figures are printed above it. Every figure is the median
+shipped (smaller) model's batch-1 figures are printed above it. Stage one is timed the way
+inference runs it (eval, no autograd; small batches pair the hands: both branches in one
+batched pass) and the line says which path that was; the per-hand path, which training and
+larger batches run, is timed next to it. Every figure is the median
 wall time; the stage-one lines also give the median CPU time of the process (all its threads),
 which is what a busy machine inflates least. PSS: perceptual encoding, prototype retrieval, the
 6-step prior chain, the generator and the temporal smoothing.
@@ -98,11 +101,21 @@ def main() -> None:
         windows = torch.randn(batch, config.window, 24)
         with torch.no_grad():
             wall, cpu = _median_wall_and_cpu_ms(lambda w=windows: stage_one(w), args.repeats)
+            per_hand = _median_wall_and_cpu_ms(
+                lambda w=windows: stage_one._forward_per_hand(w), args.repeats
+            )
         stage = wall / batch
+        with torch.no_grad():
+            path = "paired" if stage_one._pairs_hands(windows) else "per-hand"
+        print(
+            f"batch={batch}: stage one, per-hand path (training's) {per_hand[0] / batch:.2f} "
+            f"ms/seq (CPU {per_hand[1] / batch:.2f} ms)"
+        )
         initial = torch.randn(batch, config.window, 90)
         pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
         print(
-            f"batch={batch}: stage one {stage:.2f} ms/seq (CPU {cpu / batch:.2f} ms), "
+            f"batch={batch}: stage one, inference path ({path}) {stage:.2f} ms/seq "
+            f"(CPU {cpu / batch:.2f} ms), "
             f"PSS {pss:.2f} ms/sample (64 frames)"
         )
         results[batch] = (stage, pss)

@@ -19,11 +19,16 @@ from bilateral.config import StageOneConfig
 from bilateral.data import BODY_DIM, HAND_DIM, SINGLE_HAND_DIM
 from bilateral.models.layers import mlp
 from bilateral.models.memory import SpatialResidualMemory, TemporalMotionMemory
+from bilateral.models.paired import PairedHands
 from both2hands.models.layers import SinusoidalPositionalEncoding
 
 __all__ = ["BaselineHandNetwork", "BilateralHandNetwork", "StageOneOutput", "build_stage_one"]
 
 HANDS = ("left", "right")
+_PAIRED_MAX_ROWS = 256
+"""Frames (batch × frames) up to which inference pairs the hands. Pairing saves op overhead,
+which dominates small batches (one 64-frame window: 12.7 instead of 13.8 ms CPU on one thread);
+for larger ones the paired features outgrow the cache (16 windows: 10.9 instead of 9.5 ms)."""
 
 
 @dataclass(frozen=True)
@@ -170,6 +175,7 @@ class BilateralHandNetwork(nn.Module):
         )
         self.decoder = nn.TransformerDecoder(decoder_layer, config.decoder_layers)
         self.output_layers = nn.ModuleList(nn.Linear(dim, SINGLE_HAND_DIM) for _ in HANDS)
+        self._paired: PairedHands | None = None  # stacked copies of the weights, for inference
 
     def _memories(self, hand: torch.Tensor, body: torch.Tensor, side: int) -> torch.Tensor:
         modules = [self.srm[side] if self.srm is not None else None]
@@ -182,7 +188,31 @@ class BilateralHandNetwork(nn.Module):
         return hand
 
     def forward(self, body: torch.Tensor) -> StageOneOutput:
-        """Return the hands of standardised upper-body windows ``(batch, frames, 24)``."""
+        """Return the hands of standardised upper-body windows ``(batch, frames, 24)``.
+
+        In eval mode without autograd, for up to ``_PAIRED_MAX_ROWS`` frames in all, both hands'
+        branches run as one batched pass (``PairedHands``, the same computation); otherwise one
+        branch after the other.
+        """
+        if self._pairs_hands(body):
+            return self._forward_paired(body)
+        return self._forward_per_hand(body)
+
+    def _pairs_hands(self, body: torch.Tensor) -> bool:
+        """Return whether ``forward`` runs ``body`` ``(batch, frames, 24)`` on the paired path."""
+        small = body.shape[0] * body.shape[1] <= _PAIRED_MAX_ROWS
+        return small and not self.training and not torch.is_grad_enabled()
+
+    def _forward_paired(self, body: torch.Tensor) -> StageOneOutput:
+        if self._paired is None or not self._paired.is_current(self):
+            self._paired = PairedHands(self)
+        body_features = self.body_encoder(body)  # F_B
+        body_queries = self.body_transformer(self.positions(body_features))
+        single, branches = self._paired.branches(body_features, body_queries)
+        decoded = _decode(self.decoder, self.merge(branches), body_queries)
+        return StageOneOutput(hands=self._paired.output(decoded), single_hand_features=single)
+
+    def _forward_per_hand(self, body: torch.Tensor) -> StageOneOutput:
         body_features = self.body_encoder(body)  # F_B
         single = torch.stack([mlp(body_features) for mlp in self.disentangle], dim=2)  # F_SH
         body_queries = self.body_transformer(self.positions(body_features))

@@ -153,12 +153,16 @@ class TemporalMotionMemory(nn.Module):
             hand: single-hand features ``(batch, frames, dim)``.
             body: body features ``(batch, frames, dim)``; ``frames`` must be the bank's length.
         """
-        if body.shape[1] != self.frames:
-            raise ValueError(
-                f"TMM works on {self.frames}-frame windows, got {body.shape[1]} frames."
-            )
+        self.check_frames(body)
         body_motion = self.motion_encoder(body.transpose(1, 2))[:, 0]  # F_B,M (batch, frames)
         hand_motion = self.memory.read(body_motion)  # F_SH,M
         if self.training:
             self.memory.update(body_motion, body_motion)
         return hand + hand * torch.softmax(hand_motion, dim=-1)[..., None]
+
+    def check_frames(self, body: torch.Tensor) -> None:
+        """Raise ``ValueError`` unless ``body`` ``(batch, frames, dim)`` has the bank's length."""
+        if body.shape[1] != self.frames:
+            raise ValueError(
+                f"TMM works on {self.frames}-frame windows, got {body.shape[1]} frames."
+            )

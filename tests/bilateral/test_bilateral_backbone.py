@@ -1,5 +1,6 @@
 """Stage one: every Table 4 switch builds, predicts the right shape and trains (finite grads);
-the forward (attention straight via SDPA, SRM in chunks) is the reference computation."""
+the forward (attention straight via SDPA, SRM in chunks, both hands in one batched pass in
+inference) is the reference computation."""
 
 import copy
 from dataclasses import replace
@@ -131,11 +132,13 @@ def test_decode_is_the_transformer_decoder(training):
 def test_paper_size_forward_is_the_reference_computation():
     torch.manual_seed(0)
     network = build_stage_one(StageOneConfig(), frames=64).eval()
-    body = torch.randn(3, 64, 24)
+    body = torch.randn(5, 64, 24)  # one window pairs the hands, five do not
     with torch.no_grad():
-        actual = network(body).hands
+        assert network._pairs_hands(body[:1]) and not network._pairs_hands(body)
+        paired, per_hand = network(body[:1]).hands, network._forward_per_hand(body).hands
         expected = reference_stage_one(network, body)
-    torch.testing.assert_close(actual, expected, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(paired, expected[:1], rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(per_hand, expected, rtol=1e-5, atol=1e-5)
 
 
 def test_training_forward_is_the_reference_computation():
@@ -156,3 +159,36 @@ def test_training_forward_is_the_reference_computation():
         torch.testing.assert_close(parameter.grad, other.grad, rtol=1e-4, atol=1e-6, msg=name)
     for (name, bank), other in zip(network.named_buffers(), reference.buffers(), strict=True):
         torch.testing.assert_close(bank, other, msg=name)  # the memories' momentum updates
+
+
+@pytest.mark.parametrize("name", ["full", "no_srm_no_tmm", "tmm_before_srm", "shared_hand_weights"])
+def test_paired_inference_is_the_per_hand_computation(name):
+    torch.manual_seed(0)
+    network = build_stage_one(replace(TINY_STAGE_ONE, **VARIANTS[name])).eval()
+    body = torch.randn(3, 64, 24)
+    with torch.no_grad():
+        paired, per_hand = network._forward_paired(body), network._forward_per_hand(body)
+    torch.testing.assert_close(paired.hands, per_hand.hands, rtol=1e-5, atol=1e-5)
+    torch.testing.assert_close(paired.single_hand_features, per_hand.single_hand_features)
+
+
+def test_paired_weights_follow_the_network():
+    torch.manual_seed(0)
+    network = build_stage_one(TINY_STAGE_ONE).eval()
+    body = torch.randn(2, 64, 24)
+    with torch.no_grad():
+        network._forward_paired(body)
+        network.hand_branches[1].cross[0].feed_forward[3].bias.add_(1.0)  # changed in place
+        network.srm[0].memory.bank = torch.randn_like(network.srm[0].memory.bank)  # replaced
+        torch.testing.assert_close(
+            network._forward_paired(body).hands,
+            network._forward_per_hand(body).hands,
+            rtol=1e-5,
+            atol=1e-5,
+        )
+
+
+def test_paired_inference_keeps_the_frame_check():
+    network = build_stage_one(TINY_STAGE_ONE).eval()
+    with torch.no_grad(), pytest.raises(ValueError, match="64-frame windows"):
+        network._forward_paired(torch.randn(1, 32, 24))
