@@ -83,6 +83,14 @@ class ModelConfig:
     fps: float = 30.0
     clamp: float | None = None
     """Clamp x0 predictions to [-clamp, clamp] in normalised space while sampling (None: off)."""
+    guidance: float = 1.0
+    """Classifier-free guidance scale of the text branch when a call gives none (1: no guidance,
+    as the paper). A sampling default stored with the model, because the best scale depends on
+    how the model was trained (its ``condition_dropout``)."""
+
+    def __post_init__(self) -> None:
+        if self.guidance <= 0:
+            raise ValueError(f"guidance must be positive, got {self.guidance}.")
 
 
 @dataclass(frozen=True)

@@ -213,7 +213,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="sampler steps (default: ddpm 1000, ddim 50, dpm 20)",
     )
     generate.add_argument(
-        "--guidance", type=float, default=1.0, help="text guidance scale (1 = the paper)"
+        "--guidance",
+        type=float,
+        default=None,
+        help="text guidance scale (1: none, the paper; default: the model's, 2.5 for the shipped one)",
     )
     generate.add_argument(
         "--num-samples", type=int, default=1, help="samples to generate (default 1)"

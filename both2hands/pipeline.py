@@ -232,7 +232,7 @@ class Both2HandsPipeline:
         seed: int = 0,
         sampler: str = "dpm",
         num_steps: int | None = None,
-        guidance: float = 1.0,
+        guidance: float | None = None,
         blend_passes: int = 3,
         num_frames: int | None = None,
         show_progress: bool = False,
@@ -248,13 +248,18 @@ class Both2HandsPipeline:
             seed: random seed; the same seed gives the same result.
             sampler, num_steps: ``"dpm"`` (default, 20 steps), ``"ddim"`` (50) or ``"ddpm"``
                 (the paper's 1000 ancestral steps).
-            guidance: classifier-free guidance scale of the text branch (1 = the paper).
+            guidance: classifier-free guidance scale of the text branch (1: none, the paper);
+                None: the model's ``config.guidance`` (the shipped model: 2.5).
             blend_passes: blending passes (paper: 3).
             body_branch: ``"diffusion"`` (the model's body-to-hand denoiser, the paper), the
                 name of an installed body-branch plug-in (``"bilateral"``), or a ``BodyBranch``.
         """
         if isinstance(body_branch, str) and body_branch != "diffusion":
             body_branch = self.body_branch(body_branch)
+        if guidance is None:
+            guidance = self.model.config.guidance
+        elif guidance <= 0:
+            raise ValueError(f"guidance must be positive, got {guidance}.")
         texts = [text] if text is None or isinstance(text, str) else list(text)
         bodies = [body] if body is None or isinstance(body, Motion | str | Path) else list(body)
         if len(texts) != len(bodies):

@@ -8,7 +8,7 @@ requested shape. Then a few prompts that are not in the training set at all are 
 example body. Prints one line per figure.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
-       [--sampler dpm] [--guidance 1.0] [--body-branch diffusion|bilateral|none]
+       [--sampler dpm] [--guidance S] [--body-branch diffusion|bilateral|none]
 
 ``--body-branch none`` generates from the text alone on each clip's body (the text branch
 projected onto it, no blending): a diagnosis of the text branch, not the gate.
@@ -103,7 +103,7 @@ def main() -> None:
     parser.add_argument("--max-clips", type=int, default=150)
     parser.add_argument("--sampler", default="dpm")
     parser.add_argument("--body", default="examples/body.npz")
-    parser.add_argument("--guidance", type=float, default=1.0)
+    parser.add_argument("--guidance", type=float, default=None, help="default: the model's")
     parser.add_argument(
         "--body-branch", default="diffusion", help="diffusion (default), bilateral, or none"
     )

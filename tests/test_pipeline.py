@@ -120,3 +120,21 @@ def test_text_only_runs_on_a_neutral_body(pipeline):
     assert torch.all(joints[:, 20, 1] < joints[:, 16, 1])  # left wrist below the left shoulder
     assert torch.all(joints[:, 21, 1] < joints[:, 17, 1])
     assert np.ptp(body.body_pose, axis=0).max() == 0  # still
+
+
+def test_default_guidance_is_the_models(tiny_model_folder):
+    from dataclasses import replace
+
+    pipe = Both2HandsPipeline.from_pretrained(tiny_model_folder)
+    torch.nn.init.normal_(pipe.model.networks["text_denoiser"].null_text)  # guidance matters
+    kwargs = dict(text="make a fist", body=demo_motion(30), sampler="ddim", num_steps=3, seed=0)
+    assert pipe.model.config.guidance == 1.0  # the default: no guidance, as the paper
+    plain = pipe(**kwargs).hand_pose
+    np.testing.assert_array_equal(plain, pipe(guidance=1.0, **kwargs).hand_pose)
+    guided = pipe(guidance=2.5, **kwargs).hand_pose
+    assert not np.allclose(plain, guided)
+    # A model that declares guidance 2.5 uses it when the call gives none.
+    pipe.model = replace(pipe.model, config=replace(pipe.model.config, guidance=2.5))
+    np.testing.assert_array_equal(pipe(**kwargs).hand_pose, guided)
+    with pytest.raises(ValueError, match="guidance must be positive"):
+        pipe(guidance=0.0, **kwargs)

@@ -87,7 +87,7 @@ def generate_rows(
     sampler: str = "dpm",
     num_steps: int | None = None,
     seed: int = 0,
-    guidance: float = 1.0,
+    guidance: float | None = None,
     blend_passes: int = 3,
     batch_size: int = 32,
 ) -> dict[str, list[np.ndarray]]:
@@ -98,7 +98,8 @@ def generate_rows(
         text_embeddings: ``(conditions, dim)`` the model's text encoder applied to each text.
         conditions: clips at the model's frame rate, each with the text to generate for.
         num_samples: samples per condition (MultiModality needs several).
-        sampler, num_steps, guidance, blend_passes: as ``Both2HandsPipeline.__call__``.
+        sampler, num_steps, guidance, blend_passes: as ``Both2HandsPipeline.__call__``
+            (``guidance`` None: the model's ``config.guidance``).
         seed: seeds all noise; the same arguments give the same hands.
         batch_size: windows × samples sampled in one batch (32 was the fastest of 16–256 on
             the 2-core CPU with the default model).
@@ -107,6 +108,7 @@ def generate_rows(
     ``conditions`` order, for the clip's own body.
     """
     config, networks, stats = model.config, model.networks, model.stats
+    guidance = config.guidance if guidance is None else guidance
     for condition in conditions:
         if condition.motion.fps != config.fps:
             raise ValueError(

@@ -99,7 +99,8 @@ class ProtocolConfig:
     mm_replications: int | None = 2
     sampler: str = "dpm"
     num_steps: int | None = None
-    guidance: float = 1.0
+    guidance: float | None = None
+    """None: the model's ``config.guidance``."""
     blend_passes: int = 3
     seed: int = 0
 
@@ -240,6 +241,8 @@ def _open(
 ) -> _Context:
     folder = Path(data_dir)
     model = load_model_folder(checkpoint)
+    if config.guidance is None:  # recorded as the scale actually used
+        config = replace(config, guidance=model.config.guidance)
     evaluator = HandMotionEvaluator.load(evaluator_dir)
     if model.config.text_encoder == evaluator.config.text_encoder:
         model_text_encoder = evaluator.text_encoder  # one encoder, one cache
@@ -418,6 +421,7 @@ def run_protocol(
     config = config.quick() if quick else config
     say = log or (lambda line: None)
     context = _open(checkpoint, data_dir, evaluator_dir, config)
+    config = context.config  # with the model's guidance filled in
     setup_seconds = time.perf_counter() - started
     mm_replications = (
         config.replications if config.mm_replications is None else config.mm_replications
@@ -491,6 +495,7 @@ def format_table(result: ProtocolResult) -> str:
     config = result.config
     header = (
         f"{config.split}: {result.info['clips']} clips, {config.replications} replications, "
-        f"sampler {config.sampler}{'' if config.num_steps is None else f'-{config.num_steps}'}"
+        f"sampler {config.sampler}{'' if config.num_steps is None else f'-{config.num_steps}'}, "
+        f"guidance {config.guidance:g}"
     )
     return "\n".join([header, *lines])

@@ -68,7 +68,8 @@ def test_table_is_printed_with_the_paper_rows(result) -> None:
     run, _, lines = result
     assert lines[-1] == format_table(run)
     table = lines[-1].splitlines()
-    assert table[0] == "test: 40 clips, 2 replications, sampler ddim-2"
+    assert table[0] == "test: 40 clips, 2 replications, sampler ddim-2, guidance 1"
+    assert run.config.guidance == 1.0  # the model's, filled in (the call gave none)
     assert [line.split("  ")[0].strip() for line in table[2:]] == [
         "Real",
         "Text branch only",
