@@ -10,6 +10,7 @@ model:
   text_encoder: {name: minilm}
   window: 150
   fps: 30.0
+  guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
 data:
   source: data/synthetic        # bash scripts/train_default.sh writes it first
   train_split: train
@@ -27,7 +28,7 @@ blend_loss:
   w_body: 0.8
   w_text: 0.2
 stage1_steps: 2500
-stage2_steps: 1500
+stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.467 / 0.403 (guidance 1)
 stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
 stage2_windows: 2048
 stage2_sampler: dpm

@@ -29,7 +29,7 @@ blend_loss:
   w_body: 0.8
   w_text: 0.2
 stage1_steps: 2500
-stage2_steps: 1500
+stage2_steps: 3000
 stage2_inputs: single_step      # ablation: single-step predictions from noised ground truth (official)
 stage2_windows: 2048
 stage2_sampler: dpm
