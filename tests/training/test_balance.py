@@ -5,12 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 import torch
+from test_training import tiny_config
 
 from both2hands.geometry import Skeleton
 from both2hands.motion.demo import demo_motion
 from both2hands.training import DataConfig, train
 from both2hands.training.data import FeatureBank
-from tests.training.test_training import tiny_config
 
 
 def _labelled(frames, left, right):
