@@ -25,11 +25,7 @@ import numpy as np
 
 from both2hands import Both2HandsPipeline
 from both2hands.evaluation import GESTURE_NAMES, classify_gestures
-from both2hands.evaluation.shape_requests import (
-    requested_shape_accuracy,
-    requested_shape_labels,
-    shape_requests,
-)
+from both2hands.evaluation.shape_requests import requested_shape_labels, shape_requests
 from both2hands.motion import Motion, load_motion
 from both2hands.motion.synthetic import load_synthetic_split
 
@@ -55,12 +51,13 @@ def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespac
     return pipe(body=body, body_branch=args.body_branch, **kwargs).hand_pose[0]
 
 
-def _breakdown(hand_poses: list[np.ndarray], requests: list) -> str:
-    """Return accuracy on symmetric / asymmetric requests and what the misses were."""
+def _breakdown(labels: np.ndarray, requests: list) -> str:
+    """Return accuracy on symmetric / asymmetric requests and what the misses were, given the
+    classifier's label of each request (``requested_shape_labels``)."""
     wanted = {(r.clip, r.hand): r.shape for r in requests}
     counts = {"symmetric": [0, 0], "asymmetric": [0, 0]}
     misses = {"relaxed": 0, "other hand's shape": 0, "other": 0}
-    for request, got in zip(requests, requested_shape_labels(hand_poses, requests), strict=True):
+    for request, got in zip(requests, labels, strict=True):
         other = wanted.get((request.clip, 1 - request.hand))
         kind = "symmetric" if other == request.shape else "asymmetric"
         counts[kind][0] += got == request.shape
@@ -92,8 +89,10 @@ def _split_accuracy(
     hand_poses = [
         poses.get(index, np.zeros((clip.num_frames, 30, 3))) for index, clip in enumerate(clips)
     ]
-    print(f"  {split}: {_breakdown(hand_poses, requests)}")
-    return requested_shape_accuracy(hand_poses, requests), len(requests)
+    # One labelling for the breakdown and the accuracy (requested_shape_accuracy's definition).
+    labels = requested_shape_labels(hand_poses, requests)
+    print(f"  {split}: {_breakdown(labels, requests)}")
+    return float(np.mean(labels == [request.shape for request in requests])), len(requests)
 
 
 def main() -> None:

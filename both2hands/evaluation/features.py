@@ -84,17 +84,8 @@ def clip_features(motion: Motion, skeleton: Skeleton) -> ClipFeatures:
 
 
 def clips_features(motions: Sequence[Motion], skeleton: Skeleton) -> list[ClipFeatures]:
-    """Return ``clip_features`` of each motion, computed on many motions' frames at once."""
-    result = []
-    for lengths, features in _grouped_features(motions, skeleton):
-        inputs = _evaluator_inputs(features)
-        result += [
-            ClipFeatures(*parts)
-            for parts in zip(
-                inputs.retrieval.split(lengths), inputs.hands_local.split(lengths), strict=True
-            )
-        ]
-    return result
+    """Return ``clip_features`` of each motion, with FK run on many motions' frames at once."""
+    return [_evaluator_inputs(features) for features in motions_features(motions, skeleton)]
 
 
 def motions_features(motions: Sequence[Motion], skeleton: Skeleton) -> list[MotionFeatures]:

@@ -65,6 +65,8 @@ class FeatureBank:
         last_frames: ``(windows,)`` index in ``frames`` of each window's last real frame.
         text_ids: ``(windows, K)`` indices into ``texts`` of the clip's descriptions, -1 padded.
         texts: the distinct descriptions.
+        gesture_labels: ``(total frames, 2)`` per-frame gesture label of each hand (-1: none),
+            or None when a clip has no ``gesture_labels`` (``window_weights`` needs them).
         stats: the normalisation statistics used.
     """
 
@@ -128,8 +130,6 @@ class FeatureBank:
             if all(label is not None for label in labels)
             else None
         )
-        """``(total frames, 2)`` per-frame gesture label of each hand (-1: none), or None when
-        a clip has no ``gesture_labels``."""
 
     def window_weights(self, balance: float) -> torch.Tensor:
         """Return each window's sampling weight ``(windows,)`` for ``DataConfig.balance_gestures``.

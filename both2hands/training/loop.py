@@ -142,6 +142,15 @@ def _encode_texts(config: TrainConfig, texts: list[str], show_progress: bool) ->
     return table
 
 
+def _draw(
+    count: int, size: int, weights: torch.Tensor | None, generator: torch.Generator
+) -> torch.Tensor:
+    """Return ``size`` indices into ``count`` items: uniform, or in proportion to ``weights``."""
+    if weights is None:
+        return torch.randint(0, count, (size,), generator=generator)
+    return torch.multinomial(weights, size, replacement=True, generator=generator)
+
+
 def _global_draw(run: _Run, step: int, stage: int) -> tuple:
     """Return this process's share of the step's global batch, text inputs, noise and (with
     sampled stage-2 inputs) branch outputs."""
@@ -151,18 +160,12 @@ def _global_draw(run: _Run, step: int, stage: int) -> tuple:
     branches = None
     weights = run.window_weights
     if sampled is None:
-        if weights is None:
-            indices = torch.randint(0, len(run.bank), (size,), generator=generator)
-        else:
-            indices = torch.multinomial(weights, size, replacement=True, generator=generator)
+        indices = _draw(len(run.bank), size, weights, generator)
         batch = run.bank.batch(indices, generator=generator)
     else:
-        if weights is None:
-            rows = torch.randint(0, len(sampled), (size,), generator=generator)
-        else:
-            rows = torch.multinomial(
-                weights[sampled.windows], size, replacement=True, generator=generator
-            )
+        rows = _draw(
+            len(sampled), size, None if weights is None else weights[sampled.windows], generator
+        )
         batch = run.bank.batch(sampled.windows[rows], generator=generator)
         batch = replace(batch, text_index=sampled.text_index[rows])
         branches = (sampled.hands_body[rows], sampled.hands_text[rows])
