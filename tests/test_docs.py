@@ -1,13 +1,21 @@
-"""Runs every Python block of docs/api.md, from the repository root, in a fresh namespace."""
+"""Runs every Python block of docs/api.md and docs/training.md, from the repository root, in a
+fresh namespace."""
 
 import re
+import textwrap
 from pathlib import Path
 
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 API_DOC = REPO_ROOT / "docs" / "api.md"
-BLOCKS = re.findall(r"```python\n(.*?)```", API_DOC.read_text(), flags=re.DOTALL)
+TESTED_DOCS = (API_DOC, REPO_ROOT / "docs" / "training.md")
+# (document, code): blocks may be indented inside a list item.
+BLOCKS = [
+    (doc, textwrap.dedent(block))
+    for doc in TESTED_DOCS
+    for _, block in re.findall(r"^( *)```python\n(.*?)^\1```", doc.read_text(), flags=re.M | re.S)
+]
 
 
 def test_doc_has_examples():
@@ -15,8 +23,9 @@ def test_doc_has_examples():
 
 
 @pytest.mark.parametrize("index", range(len(BLOCKS)))
-def test_api_doc_example_runs(index, monkeypatch, tmp_path):
+def test_doc_example_runs(index, monkeypatch, tmp_path):
     monkeypatch.chdir(REPO_ROOT)
     outputs = REPO_ROOT / "outputs"
     outputs.mkdir(exist_ok=True)
-    exec(compile(BLOCKS[index], f"{API_DOC}:block{index}", "exec"), {})
+    doc, code = BLOCKS[index]
+    exec(compile(code, f"{doc}:block{index}", "exec"), {})

@@ -12,6 +12,7 @@ from both2hands.motion.dataset import (
 )
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
 from both2hands.motion.io import load_motion
+from both2hands.motion.mirror import mirror_motion, mirror_text
 from both2hands.motion.motion import POSES_DIM, Motion
 from both2hands.motion.resample import resample
 
@@ -30,6 +31,8 @@ __all__ = [
     "load_bvh",
     "load_clips",
     "load_motion",
+    "mirror_motion",
+    "mirror_text",
     "resample",
     "save_amass",
     "save_bvh",

@@ -31,6 +31,10 @@ class DataConfig:
     ``f`` the label's frequency among the training frames (unlabelled frames weigh 1). Needs
     per-frame ``gesture_labels`` (the synthetic data has them). 0: uniform windows (the paper);
     1: every shape equally often."""
+    mirror: bool = False
+    """Also train on every clip mirrored left–right, with ``left`` and ``right`` swapped in its
+    texts (``both2hands.motion.mirror_motion``; HumanML3D's augmentation): twice the windows, and
+    every sentence seen with its hands swapped."""
 
     def __post_init__(self) -> None:
         if self.balance_gestures < 0:

@@ -38,7 +38,7 @@ from both2hands.config import config_to_dict
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
-from both2hands.motion import Motion
+from both2hands.motion import Motion, mirror_motion
 from both2hands.training.config import TrainConfig
 from both2hands.training.data import FeatureBank
 from both2hands.training.objectives import NoiseDraw, Stage1Objective, Stage2Objective
@@ -278,6 +278,8 @@ def _prepare_run(
     skeleton = Skeleton.default()
     if motions is None:
         motions = _load_motions(config)
+    if config.data.mirror:
+        motions = [*motions, *(mirror_motion(motion, skeleton) for motion in motions)]
     bank = FeatureBank(
         motions, skeleton, config.model.window, config.data.stride, config.data.min_frames
     )
