@@ -87,6 +87,10 @@ class ModelConfig:
     """Classifier-free guidance scale of the text branch when a call gives none (1: no guidance,
     as the paper). A sampling default stored with the model, because the best scale depends on
     how the model was trained (its ``condition_dropout``)."""
+    hand_projection: bool = True
+    """The blender reads the text branch's hands projected onto the body (eq. 8, ``X_T``). False:
+    it reads the text branch's local hands ``x_T`` as they are, the paper's "w/o hand projection"
+    ablation (the text branch's own output is still projected, to place it on the body)."""
 
     def __post_init__(self) -> None:
         if self.guidance <= 0:

@@ -32,7 +32,7 @@ from both2hands.geometry import (
     rot6d_to_matrix,
 )
 from both2hands.motion import Motion, load_motion, resample
-from both2hands.projection import project_normalized
+from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import BranchSamples, blend, sample_branches
 
 if TYPE_CHECKING:
@@ -436,8 +436,11 @@ class Both2HandsPipeline:
                     samples.hands_local, body, stats, self.model.skeleton
                 )
             if samples.hands_body is not None and samples.hands_local is not None:
+                text_input = blender_text_input(
+                    samples.hands_local, projected, self.model.config.hand_projection
+                )
                 hands = blend(
-                    networks["blender"], samples.hands_body, projected, passes=blend_passes
+                    networks["blender"], samples.hands_body, text_input, passes=blend_passes
                 )
             else:
                 hands = samples.hands_body if samples.hands_local is None else projected

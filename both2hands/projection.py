@@ -10,7 +10,7 @@ import torch
 
 from both2hands.geometry import NormalizationStats, Skeleton, project_hands
 
-__all__ = ["project_normalized"]
+__all__ = ["blender_text_input", "project_normalized"]
 
 
 def project_normalized(
@@ -31,3 +31,11 @@ def project_normalized(
     body_global = stats["body"].denormalize(body).double()
     projected = project_hands(body_global, local, skeleton)
     return stats["hands_global"].normalize(projected.to(hands_local.dtype))
+
+
+def blender_text_input(
+    hands_local: torch.Tensor, projected: torch.Tensor, hand_projection: bool
+) -> torch.Tensor:
+    """Return the text-branch hands the blender reads: ``X_T`` (``projected``, eq. 8) or, for the
+    "w/o hand projection" ablation (``ModelConfig.hand_projection`` False), ``x_T`` itself."""
+    return projected if hand_projection else hands_local

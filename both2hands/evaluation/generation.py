@@ -31,7 +31,7 @@ from both2hands.geometry import (
 )
 from both2hands.motion import Motion
 from both2hands.pipeline import _OVERLAP, _crossfade, _window_starts
-from both2hands.projection import project_normalized
+from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import blend, sample_branches
 
 __all__ = ["GENERATED_ROWS", "Condition", "generate_rows"]
@@ -151,8 +151,9 @@ def generate_rows(
         )
         with torch.inference_mode():
             projected = project_normalized(samples.hands_local, body, stats, model.skeleton)
+            text_input = blender_text_input(samples.hands_local, projected, config.hand_projection)
             blended = blend(
-                networks["blender"], samples.hands_body, projected, blend_passes, padding
+                networks["blender"], samples.hands_body, text_input, blend_passes, padding
             )
         rows = {"text_branch": projected, "body_branch": samples.hands_body, "both2hands": blended}
         for row, hands in rows.items():

@@ -90,6 +90,9 @@ class TrainConfig:
     (what the blender sees at inference; see ``both2hands.training.stage2_inputs``)."""
     stage2_windows: int = 2048
     """Training windows sampled for ``stage2_inputs: sampled``."""
+    stage2_guidance: float = 1.0
+    """Classifier-free guidance of the text branch when sampling those windows; the model's
+    ``guidance`` shows the blender the text-branch hands it will get at inference."""
     stage2_sampler: str = "dpm"
     """Sampler (``ddpm``, ``ddim``, ``dpm``) of ``stage2_inputs: sampled``, default steps."""
     seed: int = 0
@@ -109,6 +112,8 @@ class TrainConfig:
             raise ValueError(
                 f"stage2_sampler must be 'ddpm', 'ddim' or 'dpm', got {self.stage2_sampler!r}."
             )
+        if self.stage2_guidance <= 0:
+            raise ValueError(f"stage2_guidance must be positive, got {self.stage2_guidance}.")
         if self.stage2_windows < 1:
             raise ValueError(f"stage2_windows must be positive, got {self.stage2_windows}.")
         if self.blend_loss.mode not in ("paper", "ground_truth"):

@@ -195,6 +195,11 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
         "stage1_steps": config.stage1_steps,
         "bank_windows": len(run.bank),
     }
+    # Only when not the defaults, so that sets saved before these options existed still match.
+    if config.stage2_guidance != 1.0:
+        key["guidance"] = config.stage2_guidance
+    if not config.model.hand_projection:
+        key["hand_projection"] = False
     accelerator = run.accelerator
     if accelerator.is_main_process and SampledBranchOutputs.load(path, key) is None:
         sampled = sample_branch_outputs(
@@ -209,6 +214,8 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
             seed=config.seed * 1_000_003 + 2,
             device=accelerator.device,
             show_progress=show_progress,
+            guidance=config.stage2_guidance,
+            hand_projection=config.model.hand_projection,
         )
         sampled.save(path, key)
     accelerator.wait_for_everyone()
@@ -330,6 +337,7 @@ def train(
         run.bank.stats,
         run.skeleton,
         config.blend_loss,
+        hand_projection=config.model.hand_projection,
     )
     optim = config.optim
     denoiser_params = [*run.body_denoiser.parameters(), *run.text_denoiser.parameters()]

@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import HandDenoiser
-from both2hands.projection import project_normalized
+from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import sample_branches
 from both2hands.training.data import FeatureBank
 
@@ -44,7 +44,8 @@ class SampledBranchOutputs:
     hands_body: torch.Tensor
     """``X_B`` of the body branch."""
     hands_text: torch.Tensor
-    """``X_T``: the text branch's local hands projected onto the window's body."""
+    """``X_T``: the text branch's local hands projected onto the window's body (``x_T`` itself
+    without hand projection)."""
 
     def __len__(self) -> int:
         return int(self.windows.numel())
@@ -86,6 +87,8 @@ def sample_branch_outputs(
     batch_size: int = 64,
     device: torch.device | str = "cpu",
     show_progress: bool = False,
+    guidance: float = 1.0,
+    hand_projection: bool = True,
 ) -> SampledBranchOutputs:
     """Return both frozen branches' samples on ``count`` distinct training windows.
 
@@ -93,7 +96,8 @@ def sample_branch_outputs(
         bank: the training windows; ``text_table`` the text input of each of its texts.
         denoisers: the (frozen, eval-mode) body and text denoisers.
         count: how many windows (all of them if the bank has fewer).
-        sampler, num_steps: the inference sampler (as ``sample_branches``), guidance 1.
+        sampler, num_steps, guidance: the inference sampler (as ``sample_branches``).
+        hand_projection: keep the text branch's hands projected (``X_T``) or local (``x_T``).
         seed: seeds which windows, which of their texts, and the sampling noise.
     """
     body_denoiser, text_denoiser = denoisers
@@ -116,10 +120,15 @@ def sample_branch_outputs(
             text=text_table[batch.text_index.cpu()].to(device, torch.float32),
             sampler=sampler,
             num_steps=num_steps,
+            guidance=guidance,
             padding_mask=batch.padding,
             generator=generator,
         )
-        projected = project_normalized(samples.hands_local, batch.body, bank.stats, skeleton)
+        projected = blender_text_input(
+            samples.hands_local,
+            project_normalized(samples.hands_local, batch.body, bank.stats, skeleton),
+            hand_projection,
+        )
         parts["text_index"].append(batch.text_index.cpu())
         parts["hands_body"].append(samples.hands_body.cpu().half())
         parts["hands_text"].append(projected.cpu().half())
