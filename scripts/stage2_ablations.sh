@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # Stage-2 ablations of the default recipe (docs/results.md, "Blending"): from one stage-1 state,
-# train the blender (a) as the default recipe, (b) with the official blend loss and (c) on the
-# official single-step inputs, then measure each with the gesture gate and the quick protocol.
+# train the blender (a) as the default recipe, (b) with the official blend loss, (c) on the
+# official single-step inputs and (d) without hand projection (the paper's ablation), then
+# measure each with the gesture gate and the quick protocol.
 #
-#   bash scripts/stage2_ablations.sh            # about 40 min on 2 CPU cores after stage 1
+#   bash scripts/stage2_ablations.sh            # four stage-2 runs after stage 1 (times: docs/results.md)
 #
 # Stage 1 is the default run's: runs/stage1 is trained (or resumed) to the end of stage 1 first.
 set -euo pipefail
@@ -12,15 +13,17 @@ cd "$root"
 b2h=.venv/bin/both2hands
 stage1=$(.venv/bin/python -c "from both2hands.training import load_train_config as l; print(l('configs/both2hands/default.yaml').stage1_steps)")
 $b2h train --config configs/both2hands/default.yaml --output-dir runs/stage1 --stop-after "$stage1" --quiet
-runs=(runs/stage2_default runs/stage2_paper_loss runs/stage2_single_step)
+runs=(runs/stage2_default runs/stage2_paper_loss runs/stage2_single_step runs/stage2_no_projection)
 configs=(configs/both2hands/default.yaml configs/both2hands/ablations/stage2_paper_loss.yaml
-         configs/both2hands/ablations/stage2_single_step.yaml)
-for i in 0 1 2; do
+         configs/both2hands/ablations/stage2_single_step.yaml
+         configs/both2hands/ablations/no_hand_projection.yaml)
+for i in 0 1 2 3; do
   run=${runs[$i]}
   if [[ ! -f $run/state/progress.json ]]; then
     rm -rf "$run" && mkdir -p "$run" && cp -r runs/stage1/state "$run/"
-    # The sampled branch outputs depend only on stage 1: share them between the variants.
-    if [[ -f runs/stage2_default/stage2_inputs.safetensors ]]; then
+    # The sampled branch outputs depend only on stage 1: share them between the variants that
+    # read them as they are (not the one without projection, which keeps the local hands).
+    if [[ $i -lt 3 && -f runs/stage2_default/stage2_inputs.safetensors ]]; then
       cp runs/stage2_default/stage2_inputs.safetensors "$run/"
     fi
   fi
