@@ -20,7 +20,11 @@ import torch
 from einops import rearrange
 from torch import nn
 
-from both2hands.models.layers import SinusoidalPositionalEncoding, TimestepEmbedding
+from both2hands.models.layers import (
+    SinusoidalPositionalEncoding,
+    TimestepEmbedding,
+    decoder_inference,
+)
 from both2hands.text.base import token_padding_mask
 
 __all__ = ["DenoiserConfig", "HandDenoiser"]
@@ -202,12 +206,15 @@ class HandDenoiser(nn.Module):
             null = self.null_word.to(word_features.dtype).expand(batch, 1, -1)
             memory = torch.cat((null, word_features), dim=1)
             memory_mask = torch.cat((word_padding.new_zeros(batch, 1), word_padding), dim=1)
-            hidden = self.transformer(
-                sequence,
-                memory,
-                tgt_key_padding_mask=mask,
-                memory_key_padding_mask=memory_mask,
-            )
+            if self.training:
+                hidden = self.transformer(
+                    sequence,
+                    memory,
+                    tgt_key_padding_mask=mask,
+                    memory_key_padding_mask=memory_mask,
+                )
+            else:
+                hidden = decoder_inference(self.transformer, sequence, memory, mask, memory_mask)
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
         output = self.output(hidden[:, 1 : 1 + frames])

@@ -65,3 +65,27 @@ def test_text_input_shape_mismatch_is_a_clear_error():
         pooled(noisy, steps, text=ENCODER.encode_tokens(TEXTS[:1], 12))
     with pytest.raises(ValueError, match="text_tokens"):
         DenoiserConfig(text_tokens=4)
+
+
+def test_eval_decoder_path_equals_the_torch_decoder():
+    # In eval mode the decoder runs through scaled_dot_product_attention (decoder_inference);
+    # it must give nn.TransformerDecoder's result (the training path, here with dropout off) on
+    # every real frame, with padded frames and words and a dropped text in the batch.
+    denoiser = _denoiser()
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
+    padding = torch.zeros(2, 20, dtype=torch.bool)
+    padding[1, 14:] = True
+    drop = torch.tensor([False, True])
+    kwargs = dict(text=text, padding_mask=padding, drop_text=drop)
+    with torch.no_grad():
+        fast = denoiser(noisy, steps, **kwargs)
+        for module in denoiser.modules():
+            if isinstance(module, torch.nn.Dropout):
+                module.p = 0.0
+            if isinstance(module, torch.nn.MultiheadAttention):
+                module.dropout = 0.0
+        reference = denoiser.train()(noisy, steps, **kwargs)
+    real = ~padding
+    assert (fast[0] - fast[1]).abs().max() > 1e-3
+    torch.testing.assert_close(fast[real], reference[real], atol=1e-5, rtol=1e-5)
