@@ -138,7 +138,12 @@ def _cmd_generate(args: argparse.Namespace) -> None:
 def _cmd_evaluate(args: argparse.Namespace) -> None:
     from both2hands.evaluation.protocol import ProtocolConfig, run_protocol
 
-    config = ProtocolConfig(split=args.split, max_clips=args.max_clips, num_steps=args.num_steps)
+    config = ProtocolConfig(
+        split=args.split,
+        max_clips=args.max_clips,
+        num_steps=args.num_steps,
+        guidance=args.guidance,
+    )
     run_protocol(
         args.checkpoint,
         args.data,
@@ -326,6 +331,12 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="sampler steps (default: dpm 20, ddim 50, ddpm 1000)",
+    )
+    evaluate.add_argument(
+        "--guidance",
+        type=float,
+        default=None,
+        help="text guidance scale (default: the model's; results.json records the one used)",
     )
     evaluate.add_argument("--replications", type=int, default=None, help="default 20")
     evaluate.add_argument("--quick", action="store_true", help="a smoke test of about two minutes")

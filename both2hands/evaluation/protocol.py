@@ -104,6 +104,10 @@ class ProtocolConfig:
     blend_passes: int = 3
     seed: int = 0
 
+    def __post_init__(self) -> None:
+        if self.guidance is not None and not self.guidance > 0:
+            raise ValueError(f"guidance must be positive (1: none), got {self.guidance}.")
+
     def quick(self) -> ProtocolConfig:
         """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 once."""
         return replace(

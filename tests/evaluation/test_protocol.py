@@ -129,9 +129,14 @@ def test_cli_passes_the_number_of_sampler_steps(
         [
             "evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
             "--evaluator", str(tiny_evaluator), "--sampler", "ddim", "--num-steps", "2",
-            "--replications", "1", "--quick", "--out", str(out),
+            "--guidance", "1.5", "--replications", "1", "--quick", "--out", str(out),
         ]
     )  # fmt: skip
     document = json.loads(out.read_text())
     assert (document["config"]["sampler"], document["config"]["num_steps"]) == ("ddim", 2)
+    assert document["config"]["guidance"] == 1.5
     assert "sampler ddim-2" in capsys.readouterr().out
+    bad = ["evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset)]
+    assert main([*bad, "--guidance", "0"]) == 2
+    error = capsys.readouterr().err
+    assert "guidance must be positive" in error and error.count("\n") == 1
