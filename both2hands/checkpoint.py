@@ -93,7 +93,7 @@ class ModelConfig:
     ablation (the text branch's own output is still projected, to place it on the body)."""
 
     def __post_init__(self) -> None:
-        if self.guidance <= 0:
+        if not self.guidance > 0:
             raise ValueError(f"guidance must be positive, got {self.guidance}.")
 
 

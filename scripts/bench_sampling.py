@@ -23,7 +23,9 @@ import yaml
 from both2hands.checkpoint import ModelConfig
 from both2hands.config import config_from_dict
 from both2hands.diffusion import MotionDiffusion
+from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
+from both2hands.projection import project_normalized
 from both2hands.sampling import blend, sample_branches
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "both2hands"
@@ -54,7 +56,15 @@ def _time_procedure(config: ModelConfig, sampler: str, steps: int, device: str) 
         num_steps=steps,
         generator=torch.Generator(device).manual_seed(0),
     )
-    blend(blender, samples.hands_body, samples.hands_local, passes=3)
+    # Identity statistics: the cost of projecting (inverse and forward kinematics) is the same.
+    stats = {
+        name: NormalizationStats(
+            torch.zeros(shape, device=device), torch.ones(shape, device=device)
+        )
+        for name, shape in (("body", (22, 9)), ("hands_global", (30, 9)), ("hands_local", (30, 9)))
+    }
+    projected = project_normalized(samples.hands_local, body, stats, Skeleton.default())
+    blend(blender, samples.hands_body, projected, passes=3)
     if device.startswith("cuda"):
         torch.cuda.synchronize()
     return time.perf_counter() - start

@@ -100,14 +100,18 @@ def decoder_inference(
     ``scaled_dot_product_attention`` (about 1.7× faster on CPU with padding masks than
     ``nn.MultiheadAttention``'s path; same weights, same result up to float rounding).
 
-    For post-norm GELU layers without dropout (eval), as ``HandDenoiser`` builds them. Rows at
+    For batch-first post-norm layers without dropout (eval), as ``HandDenoiser`` builds them. Rows at
     padded positions of ``sequence`` are computed too (and ignored by the caller); every row
     must have at least one unmasked key, which the denoiser's prefix token and null word ensure.
     """
     for layer in decoder.layers:
+        if layer.norm_first or not layer.self_attn.batch_first:
+            raise ValueError("decoder_inference needs batch-first post-norm decoder layers.")
+        if layer.self_attn.in_proj_weight is None or layer.multihead_attn.in_proj_weight is None:
+            raise ValueError("decoder_inference needs attention with one input projection.")
         x = layer.norm1(sequence + _attention(layer.self_attn, sequence, sequence, padding_mask))
         x = layer.norm2(x + _attention(layer.multihead_attn, x, memory, memory_padding_mask))
-        sequence = layer.norm3(x + layer.linear2(nn.functional.gelu(layer.linear1(x))))
+        sequence = layer.norm3(x + layer.linear2(layer.activation(layer.linear1(x))))
     if decoder.norm is not None:
         sequence = decoder.norm(sequence)
     return sequence

@@ -38,17 +38,10 @@ def _twin(name: str) -> str:
 MIRRORED_JOINTS: tuple[int, ...] = tuple(JOINT_NAMES.index(_twin(name)) for name in JOINT_NAMES)
 """For each SMPL-H joint, the index of its left/right twin (itself on the mid-line)."""
 
-_SWAPS = {
-    "left": "right",
-    "right": "left",
-    "clockwise": "counterclockwise",
-    "counterclockwise": "clockwise",
-    "counter-clockwise": "clockwise",
-    "anticlockwise": "clockwise",
-    "anti-clockwise": "clockwise",
-}
+# Whole words, longest spellings first so that "counter clockwise" is one word here.
 _WORDS = re.compile(
-    r"\b(" + "|".join(sorted(map(re.escape, _SWAPS), key=len, reverse=True)) + r")\b",
+    r"\b(?:(?P<anti>(?:counter|anti)[\s-]?clockwise)|(?P<clockwise>clockwise)"
+    r"|(?P<side>left|right)(?P<suffix>wards?|most|hand|_hand)?)\b",
     re.IGNORECASE,
 )
 
@@ -61,13 +54,24 @@ def _same_case(word: str, like: str) -> str:
     return word
 
 
-def mirror_text(text: str) -> str:
-    """Return ``text`` with ``left``/``right`` (and clockwise/counterclockwise) swapped.
+def _swap(match: re.Match[str]) -> str:
+    if match["anti"]:
+        return _same_case("clockwise", match["anti"])
+    if match["clockwise"]:
+        return _same_case("counterclockwise", match["clockwise"])
+    side = "right" if match["side"].lower() == "left" else "left"
+    return _same_case(side, match["side"]) + (match["suffix"] or "")
 
-    Whole words only, case kept: ``"The Left hand"`` → ``"The Right hand"``; ``"leftover"`` is
-    left alone.
+
+def mirror_text(text: str) -> str:
+    """Return ``text`` with ``left``/``right`` and clockwise/counterclockwise swapped.
+
+    Whole words only, case kept: ``"The Left hand"`` → ``"The Right hand"``, ``"leftwards"`` →
+    ``"rightwards"`` (also ``-most``, ``-hand``); ``"leftover"`` is left alone. Every spelling of
+    counterclockwise (``counter-clockwise``, ``anticlockwise``, ...) becomes ``clockwise``, and
+    ``clockwise`` becomes ``counterclockwise``.
     """
-    return _WORDS.sub(lambda m: _same_case(_SWAPS[m.group(0).lower()], m.group(0)), text)
+    return _WORDS.sub(_swap, text)
 
 
 def mirror_motion(motion: Motion, skeleton: Skeleton | None = None) -> Motion:
@@ -80,7 +84,8 @@ def mirror_motion(motion: Motion, skeleton: Skeleton | None = None) -> Motion:
             whose pelvis is on the mid-line).
 
     ``extras["gesture_labels"]`` ``(frames, 2)`` (left, right) has its columns swapped; other
-    extras are kept unchanged. Mirroring twice gives the clip back.
+    extras are kept unchanged. Mirroring twice gives the clip back (its texts too, unless they
+    spell counterclockwise otherwise than ``counterclockwise``).
     """
     skeleton = skeleton if skeleton is not None else Skeleton.default()
     pelvis_x = float(skeleton.offsets[0, 0])

@@ -112,8 +112,19 @@ class TrainConfig:
             raise ValueError(
                 f"stage2_sampler must be 'ddpm', 'ddim' or 'dpm', got {self.stage2_sampler!r}."
             )
-        if self.stage2_guidance <= 0:
+        if not self.stage2_guidance > 0:
             raise ValueError(f"stage2_guidance must be positive, got {self.stage2_guidance}.")
+        if self.stage2_guidance != 1.0 and self.stage2_inputs != "sampled":
+            raise ValueError(
+                "stage2_guidance applies to stage2_inputs: sampled only (single-step inputs "
+                f"are not sampled); got stage2_guidance={self.stage2_guidance} with "
+                f"stage2_inputs={self.stage2_inputs!r}."
+            )
+        if not self.model.hand_projection and self.blend_loss.mode == "paper":
+            raise ValueError(
+                "model.hand_projection: false with blend_loss.mode: paper would pull the blended "
+                "global hands towards the text branch's local ones; use mode ground_truth."
+            )
         if self.stage2_windows < 1:
             raise ValueError(f"stage2_windows must be positive, got {self.stage2_windows}.")
         if self.blend_loss.mode not in ("paper", "ground_truth"):

@@ -44,22 +44,31 @@ def test_mirroring_twice_gives_the_clip_back(random_motion):
     assert back.texts == motion.texts
 
 
-def test_mirrored_joints_are_the_reflection_of_the_original(random_motion):
-    # The default skeleton is left-right symmetric, so forward kinematics of the mirrored clip
-    # must put each joint where its twin's reflection across x = 0 is.
-    skeleton = Skeleton.default()
+@pytest.mark.parametrize("pelvis_x", [0.0, 0.1])
+def test_mirrored_joints_are_the_reflection_of_the_original(random_motion, pelvis_x):
+    # The default skeleton is left-right symmetric about its pelvis, so forward kinematics of
+    # the mirrored clip must put each joint where its twin's reflection across x = 0 is, with
+    # the global rotation M R M (M = diag(-1, 1, 1)); also when the pelvis rests off x = 0.
+    offsets = Skeleton.default().offsets.clone()
+    offsets[0, 0] = pelvis_x
+    skeleton = Skeleton(offsets=offsets, source="test")
     motion = _labelled(random_motion)
     mirrored = mirror_motion(motion, skeleton)
 
-    def positions(clip):
+    def kinematics(clip):
         translation = torch.as_tensor(clip.root_translation)
-        _, joints = forward_kinematics(
+        return forward_kinematics(
             clip.local_rotations(torch.float64), skeleton.offsets, PARENTS, translation
         )
-        return joints
 
-    expected = positions(motion)[:, list(MIRRORED_JOINTS)] * torch.tensor([-1.0, 1.0, 1.0])
-    torch.testing.assert_close(positions(mirrored), expected.double())
+    (rotations, joints), (mirrored_rotations, mirrored_joints) = (
+        kinematics(motion),
+        kinematics(mirrored),
+    )
+    reflection = torch.diag(torch.tensor([-1.0, 1.0, 1.0], dtype=torch.float64))
+    twins = list(MIRRORED_JOINTS)
+    torch.testing.assert_close(mirrored_joints, joints[:, twins] @ reflection)
+    torch.testing.assert_close(mirrored_rotations, reflection @ rotations[:, twins] @ reflection)
 
 
 def test_labels_and_texts_swap_hands_and_other_extras_are_kept(random_motion):
@@ -91,6 +100,11 @@ def test_a_left_fist_and_right_point_become_a_left_point_and_right_fist(random_m
         ("Left and RIGHT", "Right and LEFT"),
         ("turns clockwise, then counter-clockwise", "turns counterclockwise, then clockwise"),
         ("anticlockwise; counterclockwise", "clockwise; clockwise"),
+        ("Counter clockwise, anti-clockwise", "Clockwise, clockwise"),
+        (
+            "leftwards, Rightmost, left_hand, lefthand",
+            "rightwards, Leftmost, right_hand, righthand",
+        ),
         ("leftover rights stay", "leftover rights stay"),
         ("", ""),
     ],

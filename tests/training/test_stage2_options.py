@@ -62,6 +62,7 @@ def test_training_without_projection_exports_the_ablation(tmp_path):
         config,
         model=replace(config.model, hand_projection=False),
         stage2_guidance=2.0,
+        blend_loss=replace(config.blend_loss, mode="ground_truth"),
     )
     model_dir = train(config, motions=CLIPS, show_progress=False)
     pipe = Both2HandsPipeline.from_pretrained(model_dir)
@@ -70,6 +71,10 @@ def test_training_without_projection_exports_the_ablation(tmp_path):
     assert np.isfinite(result.hand_pose).all()
     with pytest.raises(ValueError, match="stage2_guidance"):
         replace(config, stage2_guidance=0.0)
+    with pytest.raises(ValueError, match="sampled only"):
+        replace(config, stage2_inputs="single_step")
+    with pytest.raises(ValueError, match="hand_projection"):
+        replace(config, blend_loss=replace(config.blend_loss, mode="paper"))
 
 
 @pytest.mark.parametrize("hand_projection", [True, False])
