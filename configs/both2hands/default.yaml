@@ -1,7 +1,8 @@
 # The CPU default shipped inside the package: the paper's architecture at a size that trains on a
 # 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
-# text denoiser also attends to MiniLM's word tokens (text_tokens) and the blender trains on
-# sampled branch outputs (stage2_inputs); see docs/paper-vs-code.md.
+# text denoiser also attends to MiniLM's word tokens (text_tokens), training windows are drawn by
+# gesture rarity (balance_gestures) and the blender trains on guided sampled branch outputs
+# (stage2_inputs, stage2_guidance); see docs/paper-vs-code.md.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
@@ -16,6 +17,7 @@ data:
   train_split: train
   stride: 30
   min_frames: 30
+  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
@@ -32,6 +34,7 @@ stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.46
 stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
 stage2_windows: 2048
 stage2_sampler: dpm
+stage2_guidance: 2.5            # the model's guidance: the blender trains on what it gets at inference
 seed: 0
 mixed_precision: "no"
 log_every: 25

@@ -16,6 +16,7 @@ data:
   train_split: train
   stride: 30
   min_frames: 30
+  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
@@ -32,6 +33,7 @@ stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.46
 stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
 stage2_windows: 2048
 stage2_sampler: dpm
+stage2_guidance: 2.5            # the model's guidance: the blender trains on what it gets at inference
 seed: 0
 mixed_precision: "no"
 log_every: 25

@@ -1,9 +1,6 @@
-# Stage-2 ablation of configs/both2hands/default.yaml (one setting and output_dir differ); run by scripts/stage2_ablations.sh
-# from the default run's stage-1 state.
-# The CPU default shipped inside the package: the paper's architecture at a size that trains on a
-# 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
-# text denoiser also attends to MiniLM's word tokens (text_tokens) and the blender trains on
-# sampled branch outputs (stage2_inputs); see docs/paper-vs-code.md.
+# Stage-2 ablation of configs/both2hands/default.yaml (one setting and output_dir differ; the
+# single-step one also leaves stage2_guidance at 1, which only sampled inputs use); run by
+# scripts/stage2_ablations.sh from the default run's stage-1 state.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
@@ -12,11 +9,13 @@ model:
   text_encoder: {name: minilm}
   window: 150
   fps: 30.0
+  guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
 data:
   source: data/synthetic        # bash scripts/train_default.sh writes it first
   train_split: train
   stride: 30
   min_frames: 30
+  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
@@ -29,7 +28,7 @@ blend_loss:
   w_body: 0.8
   w_text: 0.2
 stage1_steps: 2500
-stage2_steps: 3000
+stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.467 / 0.403 (guidance 1)
 stage2_inputs: single_step      # ablation: single-step predictions from noised ground truth (official)
 stage2_windows: 2048
 stage2_sampler: dpm
