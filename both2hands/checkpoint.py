@@ -29,7 +29,7 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from both2hands.config import ConfigError, config_from_dict, config_to_dict
+from both2hands.config import ConfigError, check_guidance, config_from_dict, config_to_dict
 from both2hands.diffusion import DiffusionConfig
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import BlenderConfig, DenoiserConfig
@@ -93,8 +93,7 @@ class ModelConfig:
     ablation (the text branch's own output is still projected, to place it on the body)."""
 
     def __post_init__(self) -> None:
-        if not self.guidance > 0:
-            raise ValueError(f"guidance must be positive, got {self.guidance}.")
+        check_guidance(self.guidance)
 
 
 @dataclass(frozen=True)

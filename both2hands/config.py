@@ -17,7 +17,13 @@ from typing import Any, TypeVar
 
 import yaml
 
-__all__ = ["ConfigError", "config_from_dict", "config_to_dict", "load_config_file"]
+__all__ = [
+    "ConfigError",
+    "check_guidance",
+    "config_from_dict",
+    "config_to_dict",
+    "load_config_file",
+]
 
 T = TypeVar("T")
 
@@ -82,3 +88,9 @@ def load_config_file(cls: type[T], path: str | Path) -> T:
     except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as error:
         raise ConfigError(f"{path}: not a valid YAML/JSON config ({error}).") from error
     return config_from_dict(cls, data or {}, source=str(path))
+
+
+def check_guidance(value: float, name: str = "guidance") -> None:
+    """Raise ``ValueError`` unless a classifier-free guidance scale is positive (NaN is not)."""
+    if not value > 0:
+        raise ValueError(f"{name} must be positive (1: no guidance), got {value}.")

@@ -23,6 +23,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
+from both2hands.config import check_guidance
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import (
     HAND_JOINTS,
@@ -258,8 +259,8 @@ class Both2HandsPipeline:
             body_branch = self.body_branch(body_branch)
         if guidance is None:
             guidance = self.model.config.guidance
-        elif guidance <= 0:
-            raise ValueError(f"guidance must be positive, got {guidance}.")
+        else:
+            check_guidance(guidance)
         texts = [text] if text is None or isinstance(text, str) else list(text)
         bodies = [body] if body is None or isinstance(body, Motion | str | Path) else list(body)
         if len(texts) != len(bodies):

@@ -31,6 +31,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder
+from both2hands.config import check_guidance
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
 from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
 from both2hands.evaluation.metrics import (
@@ -105,8 +106,8 @@ class ProtocolConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.guidance is not None and not self.guidance > 0:
-            raise ValueError(f"guidance must be positive (1: none), got {self.guidance}.")
+        if self.guidance is not None:
+            check_guidance(self.guidance)
 
     def quick(self) -> ProtocolConfig:
         """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 once."""

@@ -97,8 +97,9 @@ def decoder_inference(
     memory_padding_mask: torch.Tensor | None,
 ) -> torch.Tensor:
     """Return ``decoder(sequence, memory, ...)`` in eval mode, computed with
-    ``scaled_dot_product_attention`` (about 1.7× faster on CPU with padding masks than
-    ``nn.MultiheadAttention``'s path; same weights, same result up to float rounding).
+    ``scaled_dot_product_attention`` (1.45–1.64× faster at one CPU thread than
+    ``nn.MultiheadAttention``'s path in ``scripts/bench_text_decoder.py``; same weights, same
+    result up to float rounding).
 
     For batch-first post-norm layers without dropout (eval), as ``HandDenoiser`` builds them. Rows at
     padded positions of ``sequence`` are computed too (and ignored by the caller); every row

@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Literal
 
 from both2hands.checkpoint import ModelConfig
-from both2hands.config import load_config_file
+from both2hands.config import check_guidance, load_config_file
 
 __all__ = ["BlendLossConfig", "DataConfig", "OptimConfig", "TrainConfig", "load_train_config"]
 
@@ -112,8 +112,7 @@ class TrainConfig:
             raise ValueError(
                 f"stage2_sampler must be 'ddpm', 'ddim' or 'dpm', got {self.stage2_sampler!r}."
             )
-        if not self.stage2_guidance > 0:
-            raise ValueError(f"stage2_guidance must be positive, got {self.stage2_guidance}.")
+        check_guidance(self.stage2_guidance, "stage2_guidance")
         if self.stage2_guidance != 1.0 and self.stage2_inputs != "sampled":
             raise ValueError(
                 "stage2_guidance applies to stage2_inputs: sampled only (single-step inputs "

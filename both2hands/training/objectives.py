@@ -16,7 +16,7 @@ from torch import nn
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
-from both2hands.projection import blender_text_input, project_normalized
+from both2hands.projection import project_normalized
 from both2hands.training.config import BlendLossConfig
 from both2hands.training.data import FeatureBatch
 
@@ -164,8 +164,11 @@ class Stage2Objective(nn.Module):
                 hands_body, hands_local = _denoise_both(
                     body_denoiser, text_denoiser, self.diffusion, batch, text, draw
                 )
-                projected = project_normalized(hands_local, batch.body, self.stats, self.skeleton)
-                hands_text = blender_text_input(hands_local, projected, self.hand_projection)
+                hands_text = (
+                    project_normalized(hands_local, batch.body, self.stats, self.skeleton)
+                    if self.hand_projection
+                    else hands_local
+                )
         blended = self.blender(hands_body, hands_text, padding_mask=batch.padding)
         to_body = masked_l1(blended, hands_body, batch.padding)
         to_text = masked_l1(blended, hands_text, batch.padding)

@@ -24,7 +24,7 @@ from tqdm.auto import tqdm
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import HandDenoiser
-from both2hands.projection import blender_text_input, project_normalized
+from both2hands.projection import project_normalized
 from both2hands.sampling import sample_branches
 from both2hands.training.data import FeatureBank
 
@@ -124,10 +124,10 @@ def sample_branch_outputs(
             padding_mask=batch.padding,
             generator=generator,
         )
-        projected = blender_text_input(
-            samples.hands_local,
-            project_normalized(samples.hands_local, batch.body, bank.stats, skeleton),
-            hand_projection,
+        projected = (
+            project_normalized(samples.hands_local, batch.body, bank.stats, skeleton)
+            if hand_projection
+            else samples.hands_local
         )
         parts["text_index"].append(batch.text_index.cpu())
         parts["hands_body"].append(samples.hands_body.cpu().half())
