@@ -94,6 +94,11 @@ class ModelConfig:
 
     def __post_init__(self) -> None:
         check_guidance(self.guidance)
+        if not self.hand_projection and self.blender.residual == "text":
+            raise ValueError(
+                "hand_projection: false with blender residual 'text' would add the local hands "
+                "x_T to global ones; use residual 'none' for the ablation without projection."
+            )
 
 
 @dataclass(frozen=True)

@@ -6,6 +6,10 @@ body hands; layer 1 attends to the text hands (eq. 10), layer 2 to the body hand
 the key/value source keeps swapping layer after layer (eq. 12). Each block is cross-attention
 followed by a feed-forward network, with residuals and layer norms. Every layer is used (the
 official code leaves its 4th layer out).
+
+Beyond the paper, ``residual="text"`` makes the blender predict a correction to ``X_T``: its
+output layer starts at zero, so an untrained blender returns the text-branch hands and training
+only has to learn what the body branch adds (docs/paper-vs-code.md).
 """
 
 from __future__ import annotations
@@ -18,7 +22,9 @@ from torch import nn
 
 from both2hands.models.layers import SinusoidalPositionalEncoding
 
-__all__ = ["BlenderConfig", "CrossAttentionBlender"]
+__all__ = ["RESIDUALS", "BlenderConfig", "CrossAttentionBlender"]
+
+RESIDUALS = ("none", "text")
 
 
 @dataclass(frozen=True)
@@ -33,8 +39,16 @@ class BlenderConfig:
     ff_dim: int = 1024
     dropout: float = 0.1
     max_frames: int = 1024
+    residual: str = "none"
+    """``"none"``: the paper's blender, whose output is decoded from the latent stream alone.
+    ``"text"``: the output is ``X_T`` plus the decoded latent stream (a zero-initialised
+    correction), so the blender starts from the text-branch hands."""
 
     def __post_init__(self) -> None:
+        if self.residual not in RESIDUALS:
+            raise ValueError(
+                f"blender residual must be one of {', '.join(RESIDUALS)}, got {self.residual!r}."
+            )
         if self.latent_dim % self.num_heads:
             raise ValueError(
                 f"latent_dim {self.latent_dim} is not divisible by num_heads {self.num_heads}."
@@ -80,6 +94,9 @@ class CrossAttentionBlender(nn.Module):
         )
         self.blocks = nn.ModuleList(_CrossAttentionBlock(config) for _ in range(config.num_layers))
         self.output = nn.Linear(config.latent_dim, width)
+        if config.residual == "text":
+            nn.init.zeros_(self.output.weight)
+            nn.init.zeros_(self.output.bias)
 
     def _embed(self, hands: torch.Tensor) -> torch.Tensor:
         return self.positional_encoding(self.embedding(rearrange(hands, "b t j f -> b t (j f)")))
@@ -106,4 +123,5 @@ class CrossAttentionBlender(nn.Module):
         for index, block in enumerate(self.blocks):
             # Layer 1 (index 0) attends to the text hands, layer 2 to the body hands, and so on.
             hidden = block(hidden, text if index % 2 == 0 else body, padding_mask)
-        return rearrange(self.output(hidden), "b t (j f) -> b t j f", j=self.config.hand_joints)
+        blended = rearrange(self.output(hidden), "b t (j f) -> b t j f", j=self.config.hand_joints)
+        return blended + hands_text if self.config.residual == "text" else blended

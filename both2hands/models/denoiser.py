@@ -7,7 +7,9 @@ Beyond the paper, a text denoiser with ``text_tokens > 0`` also attends to the t
 per-token features: every layer is then a decoder layer whose frames cross-attend to the words
 (after their self-attention), so that it can bind words such as "left" and "fist" to each other
 instead of reading them from one pooled vector, where "left hand fist, right hand relaxed" and
-"right hand fist, left hand relaxed" are nearly the same.
+"right hand fist, left hand relaxed" are nearly the same. With ``text_layers > 0``, trainable
+self-attention layers first run over the words (and the null slot), so that the words can
+exchange what they refer to ("left" with "fist") before the frames read them.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -42,6 +44,9 @@ class DenoiserConfig:
     """Width of the text embedding added to the timestep token (0 for no text condition)."""
     text_tokens: int = 0
     """Per-token text features the denoiser attends to (0: the pooled embedding only, as the paper)."""
+    text_layers: int = 0
+    """Trainable transformer layers over the word tokens before the frames attend to them (0: the
+    frozen encoder's token features, projected, are the memory). Needs ``text_tokens``."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -60,6 +65,11 @@ class DenoiserConfig:
             raise ValueError(
                 f"text_tokens must be 0, or positive for a text denoiser (text_dim > 0), got "
                 f"text_tokens={self.text_tokens} with text_dim={self.text_dim}."
+            )
+        if self.text_layers < 0 or (self.text_layers and not self.text_tokens):
+            raise ValueError(
+                f"text_layers must be 0, or positive with text_tokens > 0, got "
+                f"text_layers={self.text_layers} with text_tokens={self.text_tokens}."
             )
         if not 0.0 <= self.condition_dropout < 1.0:
             raise ValueError(f"condition_dropout must be in [0, 1), got {self.condition_dropout}.")
@@ -97,6 +107,11 @@ class HandDenoiser(nn.Module):
             config.latent_dim, config.max_frames + 1
         )
         sizes = (config.latent_dim, config.num_heads, config.ff_dim, config.dropout)
+        if config.text_layers:
+            word_layer = nn.TransformerEncoderLayer(*sizes, activation="gelu", batch_first=True)
+            self.word_encoder = nn.TransformerEncoder(
+                word_layer, config.text_layers, enable_nested_tensor=False
+            )
         if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.transformer = nn.TransformerDecoder(layer, config.num_layers)
@@ -206,6 +221,10 @@ class HandDenoiser(nn.Module):
             null = self.null_word.to(word_features.dtype).expand(batch, 1, -1)
             memory = torch.cat((null, word_features), dim=1)
             memory_mask = torch.cat((word_padding.new_zeros(batch, 1), word_padding), dim=1)
+            if self.config.text_layers:
+                # The null slot is never masked, so no row is empty; a dropped text's slot sees
+                # only itself, so nothing of the text reaches the unconditional prediction.
+                memory = self.word_encoder(memory, src_key_padding_mask=memory_mask)
             if self.training:
                 hidden = self.transformer(
                     sequence,

@@ -1,12 +1,13 @@
 # The CPU default shipped inside the package: the paper's architecture at a size that trains on a
 # 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
 # text denoiser also attends to MiniLM's word tokens (text_tokens), training windows are drawn by
-# gesture rarity (balance_gestures) and the blender trains on guided sampled branch outputs
+# gesture rarity (balance_gestures), the blender corrects the text-branch hands instead of
+# decoding them anew (blender.residual) and trains on guided sampled branch outputs
 # (stage2_inputs, stage2_guidance); see docs/paper-vs-code.md.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1}
+  blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
   window: 150
@@ -30,7 +31,7 @@ blend_loss:
   w_body: 0.8
   w_text: 0.2
 stage1_steps: 2500
-stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.467 / 0.403 (guidance 1)
+stage2_steps: 750               # residual blender: gate 0.704 / 0.591 at 750 steps, 0.651 / 0.578 at 3,000
 stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
 stage2_windows: 2048
 stage2_sampler: dpm

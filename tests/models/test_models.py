@@ -1,6 +1,7 @@
 import pytest
 import torch
 
+from both2hands.checkpoint import ModelConfig
 from both2hands.models import BlenderConfig, CrossAttentionBlender, DenoiserConfig, HandDenoiser
 
 TINY = dict(latent_dim=32, num_layers=2, num_heads=4, ff_dim=64)
@@ -91,6 +92,31 @@ def test_blender_output_depends_on_both_streams():
     assert not torch.allclose(out, model(hands_body, hands_text + 1))
     with pytest.raises(ValueError, match="differ"):
         model(hands_body, hands_text[:, :5])
+
+
+def test_text_residual_blender_starts_at_the_text_hands_and_learns_a_correction():
+    config = BlenderConfig(latent_dim=32, num_layers=2, num_heads=4, ff_dim=64, residual="text")
+    model = CrossAttentionBlender(config)
+    hands_body, _, _ = _inputs(seed=1)
+    hands_text, _, _ = _inputs(seed=2)
+    # Untrained, it returns X_T exactly, whatever the body hands are.
+    torch.testing.assert_close(model.eval()(hands_body, hands_text), hands_text)
+    torch.testing.assert_close(model(hands_body * 3, hands_text), hands_text)
+    # One optimiser step towards a target moves the output off X_T, and the correction now
+    # reads the body stream (the zero output layer does not block the gradient).
+    optimizer = torch.optim.SGD(model.parameters(), lr=0.1)
+    model.train()
+    (model(hands_body, hands_text) - hands_body).abs().mean().backward()
+    optimizer.step()
+    model.eval()
+    out = model(hands_body, hands_text)
+    assert not torch.allclose(out, hands_text)
+    assert not torch.allclose(out, model(hands_body + 1, hands_text))
+    with pytest.raises(ValueError, match="residual"):
+        BlenderConfig(residual="body")
+    # Without projection X_T is local hands: adding it to global hands is refused.
+    with pytest.raises(ValueError, match="residual"):
+        ModelConfig(hand_projection=False, blender=config)
 
 
 def test_config_validation():

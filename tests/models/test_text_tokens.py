@@ -11,10 +11,16 @@ ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist", "wave with the left hand and then relax it"]
 
 
-def _denoiser(tokens=12):
+def _denoiser(tokens=12, layers=0):
     torch.manual_seed(0)
     config = DenoiserConfig(
-        text_dim=16, text_tokens=tokens, latent_dim=32, num_layers=2, num_heads=2, ff_dim=64
+        text_dim=16,
+        text_tokens=tokens,
+        text_layers=layers,
+        latent_dim=32,
+        num_layers=2,
+        num_heads=2,
+        ff_dim=64,
     )
     return HandDenoiser(config).eval()
 
@@ -34,8 +40,11 @@ def test_encode_tokens_rows_are_the_sentence_embedding_then_the_tokens():
         ENCODER.encode_tokens(TEXTS, 0)
 
 
-def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words():
-    denoiser = _denoiser()
+@pytest.mark.parametrize("layers", [0, 1])
+def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(layers):
+    # layers=1: the words pass a trainable self-attention layer first (text_layers), which must
+    # not let padding or a dropped text's words in either.
+    denoiser = _denoiser(layers=layers)
     text = denoiser.encode_text(ENCODER, TEXTS)
     assert text.shape == (2, 13, 16)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
@@ -65,13 +74,16 @@ def test_text_input_shape_mismatch_is_a_clear_error():
         pooled(noisy, steps, text=ENCODER.encode_tokens(TEXTS[:1], 12))
     with pytest.raises(ValueError, match="text_tokens"):
         DenoiserConfig(text_tokens=4)
+    with pytest.raises(ValueError, match="text_layers"):
+        DenoiserConfig(text_dim=16, text_layers=1)
 
 
-def test_eval_decoder_path_equals_the_torch_decoder():
+@pytest.mark.parametrize("layers", [0, 1])
+def test_eval_decoder_path_equals_the_torch_decoder(layers):
     # In eval mode the decoder runs through scaled_dot_product_attention (decoder_inference);
     # it must give nn.TransformerDecoder's result (the training path, here with dropout off) on
     # every real frame, with padded frames and words and a dropped text in the batch.
-    denoiser = _denoiser()
+    denoiser = _denoiser(layers=layers)
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
     padding = torch.zeros(2, 20, dtype=torch.bool)

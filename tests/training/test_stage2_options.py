@@ -77,6 +77,21 @@ def test_training_without_projection_exports_the_ablation(tmp_path):
         replace(config, blend_loss=replace(config.blend_loss, mode="paper"))
 
 
+def test_residual_blender_trains_exports_and_reloads(tmp_path):
+    from both2hands.training import train
+
+    config = _config(tmp_path / "run")
+    blender = replace(config.model.blender, residual="text")
+    config = replace(config, model=replace(config.model, blender=blender))
+    model_dir = train(config, motions=CLIPS, show_progress=False)
+    pipe = Both2HandsPipeline.from_pretrained(model_dir)
+    assert pipe.model.config.blender.residual == "text"
+    # Trained, the output layer is no longer zero: the blender corrects X_T.
+    assert pipe.model.networks["blender"].output.weight.abs().max() > 0
+    result = pipe(text="make a fist", body=demo_motion(30), sampler="ddim", num_steps=2, seed=0)
+    assert np.isfinite(result.hand_pose).all()
+
+
 @pytest.mark.parametrize("hand_projection", [True, False])
 def test_pipeline_blends_what_the_model_was_trained_on(
     tiny_model_folder, monkeypatch, hand_projection
