@@ -143,6 +143,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
         max_clips=args.max_clips,
         num_steps=args.num_steps,
         guidance=args.guidance,
+        **({} if args.mm_replications is None else {"mm_replications": args.mm_replications}),
     )
     run_protocol(
         args.checkpoint,
@@ -339,7 +340,18 @@ def build_parser() -> argparse.ArgumentParser:
         help="text guidance scale (default: the model's; results.json records the one used)",
     )
     evaluate.add_argument("--replications", type=int, default=None, help="default 20")
-    evaluate.add_argument("--quick", action="store_true", help="a smoke test of about two minutes")
+    evaluate.add_argument(
+        "--mm-replications",
+        type=int,
+        default=None,
+        help="replications that also measure MultiModality, 100 conditions x 30 samples each "
+        "(default 2; 0 skips it; about 7 minutes each for the shipped model on 2 CPU cores)",
+    )
+    evaluate.add_argument(
+        "--quick",
+        action="store_true",
+        help="a smoke test: 64 clips, 3 replications (about 3 minutes on 2 CPU cores)",
+    )
     evaluate.add_argument("--out", type=Path, default=None, help="write results.json here")
     evaluate.set_defaults(handler=_cmd_evaluate)
 

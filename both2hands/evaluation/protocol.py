@@ -82,8 +82,8 @@ class ProtocolConfig:
         mm_conditions, mm_samples, mm_pairs: MultiModality (Guo et al.: 100 conditions × 30
             samples, 10 pairs per condition).
         mm_replications: how many of the replications also measure MultiModality (None: all,
-            as Guo et al.). Default 2: its 100 × 30 samples cost about eight minutes per
-            replication on the 2-core CPU, ten times a replication of everything else.
+            as Guo et al.; 0: none). Default 2: its 100 × 30 samples cost about seven minutes per
+            replication on the 2-core CPU, eight times a replication of everything else.
         sampler, num_steps, guidance, blend_passes: generation, as ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.
     """
@@ -108,16 +108,23 @@ class ProtocolConfig:
     def __post_init__(self) -> None:
         if self.guidance is not None:
             check_guidance(self.guidance)
+        if self.replications < 1:
+            raise ValueError(f"replications must be at least 1, got {self.replications}.")
+        if self.mm_replications is not None and self.mm_replications < 0:
+            raise ValueError(
+                f"mm_replications must be 0 (no MultiModality) or more, got {self.mm_replications}."
+            )
 
     def quick(self) -> ProtocolConfig:
-        """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 once."""
+        """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 once
+        (not at all with ``mm_replications=0``)."""
         return replace(
             self,
             max_clips=64,
             replications=min(self.replications, 3),
             mm_conditions=16,
             mm_samples=8,
-            mm_replications=1,
+            mm_replications=1 if self.mm_replications is None else min(self.mm_replications, 1),
         )
 
 

@@ -129,14 +129,22 @@ def test_cli_passes_the_number_of_sampler_steps(
         [
             "evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
             "--evaluator", str(tiny_evaluator), "--sampler", "ddim", "--num-steps", "2",
-            "--guidance", "1.5", "--replications", "1", "--quick", "--out", str(out),
+            "--guidance", "1.5", "--replications", "1", "--mm-replications", "0", "--quick",
+            "--out", str(out),
         ]
     )  # fmt: skip
     document = json.loads(out.read_text())
     assert (document["config"]["sampler"], document["config"]["num_steps"]) == ("ddim", 2)
     assert document["config"]["guidance"] == 1.5
+    # --mm-replications 0 skips MultiModality, even with --quick.
+    assert document["config"]["mm_replications"] == 0
+    assert document["rows"]["both2hands"]["multimodality"] == {"mean": None, "ci95": None}
+    assert document["rows"]["both2hands"]["fid"]["mean"] is not None
     assert "sampler ddim-2" in capsys.readouterr().out
     bad = ["evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset)]
     assert main([*bad, "--guidance", "0"]) == 2
     error = capsys.readouterr().err
     assert "guidance must be positive" in error and error.count("\n") == 1
+    assert main([*bad, "--mm-replications", "-1"]) == 2
+    error = capsys.readouterr().err
+    assert "mm_replications must be 0" in error and error.count("\n") == 1
