@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from bilateral import __version__
+from both2hands.cli import OneLineArgumentParser, parse_arguments
 
 EXIT_USAGE = 2
 
@@ -91,7 +92,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``bilateral`` command."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="bilateral",
         description="Bilateral hand disentanglement (Qi et al., CVPR 2023): hands from upper-body motion.",
     )
@@ -131,7 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 2 bad input)."""
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parse_arguments(parser, argv)
+    if isinstance(args, int):
+        return args
     if args.command is None:
         parser.print_help()
         return 0

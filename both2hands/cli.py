@@ -7,8 +7,10 @@ import sys
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import NoReturn
 
 from both2hands import __version__
+from both2hands.config import PRECISIONS
 
 EXIT_USAGE = 2
 
@@ -112,6 +114,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         num_frames=args.frames,
         show_progress=not args.quiet,
         body_branch=body_branch,
+        precision=args.precision,
     )
     clock = time.perf_counter()
     written = result.save(args.out)
@@ -143,6 +146,7 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
         max_clips=args.max_clips,
         num_steps=args.num_steps,
         guidance=args.guidance,
+        precision=args.precision,
         **({} if args.mm_replications is None else {"mm_replications": args.mm_replications}),
     )
     run_protocol(
@@ -181,9 +185,36 @@ def _cmd_train(args: argparse.Namespace) -> None:
     print(f"model folder: {model}")
 
 
+def _add_precision(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default="float32",
+        help="the denoisers' arithmetic: bfloat16 autocast is faster on CPUs with bfloat16 "
+        "instructions and on GPUs, with slightly different results (default float32)",
+    )
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line on stderr (exit status 2), naming
+    the flag and what was expected, without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def parse_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None):
+    """Return ``parser.parse_args(argv)``, or the exit status where it exits (``--help``,
+    ``--version``: 0; a usage error: 2, its line already printed)."""
+    try:
+        return parser.parse_args(argv)
+    except SystemExit as exit:
+        return int(exit.code or 0)
+
+
 def build_parser() -> argparse.ArgumentParser:
     """Return the argument parser of the ``both2hands`` command."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineArgumentParser(
         prog="both2hands", description="Generate 3D two-hand motion from text and/or body motion."
     )
     parser.add_argument("--version", action="version", version=f"both2hands {__version__}")
@@ -229,6 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     generate.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    _add_precision(generate)
     generate.add_argument(
         "--frames",
         type=int,
@@ -340,6 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="text guidance scale (default: the model's; results.json records the one used)",
     )
     evaluate.add_argument("--replications", type=int, default=None, help="default 20")
+    _add_precision(evaluate)
     evaluate.add_argument(
         "--mm-replications",
         type=int,
@@ -388,7 +421,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; return the exit status (0 success, 2 bad input)."""
     import subprocess
 
-    args = build_parser().parse_args(argv)
+    args = parse_arguments(build_parser(), argv)
+    if isinstance(args, int):
+        return args
     try:
         args.handler(args)
     except (

@@ -18,8 +18,10 @@ from typing import Any, TypeVar
 import yaml
 
 __all__ = [
+    "PRECISIONS",
     "ConfigError",
     "check_guidance",
+    "check_precision",
     "config_from_dict",
     "config_to_dict",
     "load_config_file",
@@ -94,3 +96,13 @@ def check_guidance(value: float, name: str = "guidance") -> None:
     """Raise ``ValueError`` unless a classifier-free guidance scale is positive (NaN is not)."""
     if not value > 0:
         raise ValueError(f"{name} must be positive (1: no guidance), got {value}.")
+
+
+PRECISIONS = ("float32", "bfloat16")
+"""The denoisers' arithmetic at sampling: float32, or bfloat16 autocast."""
+
+
+def check_precision(value: str) -> None:
+    """Raise ``ValueError`` unless ``value`` is one of ``PRECISIONS``."""
+    if value not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {value!r}.")

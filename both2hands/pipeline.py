@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
-from both2hands.config import check_guidance
+from both2hands.config import check_guidance, check_precision
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import (
     HAND_JOINTS,
@@ -47,6 +47,18 @@ _OVERLAP = 30
 of the window."""
 _WINDOWS_PER_CHUNK = 32
 """Windows sampled in one batch; bounds memory for inputs of any length."""
+
+
+@dataclass(frozen=True)
+class _Settings:
+    """How one call samples: the arguments of ``Both2HandsPipeline.__call__`` of that name."""
+
+    sampler: str
+    num_steps: int | None
+    guidance: float
+    blend_passes: int
+    show_progress: bool
+    precision: str
 
 
 @dataclass(frozen=True)
@@ -238,6 +250,7 @@ class Both2HandsPipeline:
         num_frames: int | None = None,
         show_progress: bool = False,
         body_branch: str | BodyBranch = "diffusion",
+        precision: str = "float32",
     ) -> GenerationResult | list[GenerationResult]:
         """Return generated hands for a text and/or a body (lists give a list of results).
 
@@ -254,7 +267,11 @@ class Both2HandsPipeline:
             blend_passes: blending passes (paper: 3).
             body_branch: ``"diffusion"`` (the model's body-to-hand denoiser, the paper), the
                 name of an installed body-branch plug-in (``"bilateral"``), or a ``BodyBranch``.
+            precision: ``"float32"``, or ``"bfloat16"``: the denoisers under autocast, faster on
+                CPUs with bfloat16 instructions and on GPUs, with slightly different results
+                (measured in docs/results.md).
         """
+        check_precision(precision)
         if isinstance(body_branch, str) and body_branch != "diffusion":
             body_branch = self.body_branch(body_branch)
         if guidance is None:
@@ -281,11 +298,7 @@ class Both2HandsPipeline:
                 b is not None,
                 num_samples,
                 seed,
-                sampler,
-                num_steps,
-                guidance,
-                blend_passes,
-                show_progress,
+                _Settings(sampler, num_steps, guidance, blend_passes, show_progress, precision),
                 None if isinstance(body_branch, str) else body_branch,
             )
             for t, b in zip(texts, bodies, strict=True)
@@ -302,11 +315,7 @@ class Both2HandsPipeline:
         has_body: bool,
         num_samples: int,
         seed: int,
-        sampler: str,
-        num_steps: int | None,
-        guidance: float,
-        blend_passes: int,
-        show_progress: bool,
+        settings: _Settings,
         body_branch: BodyBranch | None = None,
     ) -> GenerationResult:
         if text is None and not has_body:
@@ -349,12 +358,8 @@ class Both2HandsPipeline:
                     text_embedding,
                     has_body,
                     num_samples,
-                    sampler,
-                    num_steps,
-                    guidance,
-                    blend_passes,
+                    settings,
                     generator,
-                    show_progress,
                     None
                     if branch_windows is None
                     else branch_windows[first : first + _WINDOWS_PER_CHUNK].flatten(0, 1),
@@ -393,12 +398,8 @@ class Both2HandsPipeline:
         text: torch.Tensor | None,
         has_body: bool,
         num_samples: int,
-        sampler: str,
-        num_steps: int | None,
-        guidance: float,
-        blend_passes: int,
+        settings: _Settings,
         generator: torch.Generator,
-        show_progress: bool,
         branch_hands: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Return physical global hands ``(windows, samples, frames, 30, 9)`` for body windows.
@@ -420,12 +421,13 @@ class Both2HandsPipeline:
                 body=body,
                 text_denoiser=networks["text_denoiser"] if text is not None else None,
                 text=texts,
-                sampler=sampler,
-                num_steps=num_steps,
-                guidance=guidance,
+                sampler=settings.sampler,
+                num_steps=settings.num_steps,
+                guidance=settings.guidance,
                 clamp=self.model.config.clamp,
                 generator=generator,
-                show_progress=show_progress,
+                show_progress=settings.show_progress,
+                precision=settings.precision,
             )
         else:
             samples = BranchSamples(hands_body=None, hands_local=None)
@@ -441,7 +443,10 @@ class Both2HandsPipeline:
                     samples.hands_local, projected, self.model.config.hand_projection
                 )
                 hands = blend(
-                    networks["blender"], samples.hands_body, text_input, passes=blend_passes
+                    networks["blender"],
+                    samples.hands_body,
+                    text_input,
+                    passes=settings.blend_passes,
                 )
             else:
                 hands = samples.hands_body if samples.hands_local is None else projected

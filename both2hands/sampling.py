@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import torch
 from tqdm.auto import tqdm
 
+from both2hands.config import check_precision
 from both2hands.diffusion import MotionDiffusion
 from both2hands.models import CrossAttentionBlender, HandDenoiser
 
@@ -69,6 +70,7 @@ def sample_branches(
     padding_mask: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
     show_progress: bool = False,
+    precision: str = "float32",
 ) -> BranchSamples:
     """Return the clean samples of the body and/or text branch, stepped in one shared loop.
 
@@ -86,7 +88,11 @@ def sample_branches(
         padding_mask: ``(batch, frames)`` True at padding frames.
         generator: random source of the initial noise and the ancestral steps.
         show_progress: a tqdm bar over the steps.
+        precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
+            matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
+            with bfloat16 instructions and on GPUs; results differ slightly from float32.
     """
+    check_precision(precision)
     branches = {}
     if body_denoiser is not None:
         branches["body"] = lambda x, t: body_denoiser(x, t, body=body, padding_mask=padding_mask)
@@ -107,7 +113,8 @@ def sample_branches(
     ):
         step = timestep.to(device)
         for name, predict in branches.items():
-            clean = predict(samples[name], step)
+            with torch.autocast(device.type, dtype=torch.bfloat16, enabled=precision == "bfloat16"):
+                clean = predict(samples[name], step).float()
             if clamp is not None:
                 clean = clean.clamp(-clamp, clamp)
             samples[name] = samplers[name].step(clean, timestep, samples[name], generator=generator)

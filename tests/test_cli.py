@@ -40,6 +40,9 @@ def test_generate_samples_and_text_only(tiny_model_folder, tmp_path):
     out = tmp_path / "many.npz"
     args = ["generate", "--text", "wave", "--out", str(out), "--checkpoint", str(tiny_model_folder)]
     assert main([*args, "--num-samples", "2", "--frames", "20", "--steps", "2", "--quiet"]) == 0
+    assert (
+        main([*args, "--frames", "20", "--steps", "2", "--precision", "bfloat16", "--quiet"]) == 0
+    )
     assert sorted(p.name for p in tmp_path.glob("many_*.npz")) == ["many_000.npz", "many_001.npz"]
     assert np.load(tmp_path / "many_000.npz")["poses"].shape == (20, 156)
 
@@ -53,6 +56,7 @@ def test_generate_samples_and_text_only(tiny_model_folder, tmp_path):
         (["--text", "fist", "--render", "x.jpg"], "--render x.jpg"),
         (["--text", "fist", "--body-branch", "other"], "--body-branch other"),
         (["--text", "word " * 100], "token"),
+        (["--text", "fist", "--precision", "float16"], "--precision"),
     ],
 )
 def test_generate_bad_input_is_one_line_exit_2(

@@ -40,6 +40,16 @@ def test_same_seed_same_result_other_seed_differs(pipeline):
     assert not np.allclose(first.hand_pose, pipeline(seed=4, **kwargs).hand_pose)
 
 
+def test_bfloat16_precision_is_close_to_float32(pipeline):
+    kwargs = dict(text="wave", body=demo_motion(30), sampler="dpm", num_steps=4, seed=3)
+    full, half = pipeline(**kwargs), pipeline(precision="bfloat16", **kwargs)
+    assert half.hand_pose.dtype == full.hand_pose.dtype
+    difference = np.abs(half.hand_pose - full.hand_pose)
+    assert 0 < difference.max() < 0.2  # radians; the same hands up to bfloat16 rounding
+    with pytest.raises(ValueError, match="precision must be one of float32, bfloat16"):
+        pipeline(precision="float16", **kwargs)
+
+
 def test_body_only_and_batched_conditions(pipeline):
     body_only = pipeline(body=demo_motion(30), sampler="ddim", num_steps=2)
     assert body_only.hand_pose.shape == (1, 30, 90)

@@ -117,3 +117,34 @@ def test_blend_passes_feed_back_output():
 def test_needs_a_branch():
     with pytest.raises(ValueError, match="needs"):
         sample_branches(MotionDiffusion(), SHAPE)
+
+
+def test_bfloat16_precision_is_close_to_float32_and_checked(models):
+    body_model, text_model = models
+    body, text = _conditions()
+    kwargs = dict(
+        body_denoiser=body_model,
+        body=body,
+        text_denoiser=text_model,
+        text=text,
+        sampler="ddim",
+        num_steps=4,
+        guidance=2.0,
+    )
+
+    def run(precision):
+        return sample_branches(
+            MotionDiffusion(),
+            SHAPE,
+            generator=torch.Generator().manual_seed(1),
+            precision=precision,
+            **kwargs,
+        )
+
+    full, half = run("float32"), run("bfloat16")
+    for a, b in ((full.hands_body, half.hands_body), (full.hands_local, half.hands_local)):
+        # float32 out, bfloat16 rounding inside (8 mantissa bits: ~0.4 % per product).
+        assert b.dtype == torch.float32
+        assert 0 < (a - b).abs().max() < 0.1 * a.abs().max()
+    with pytest.raises(ValueError, match="precision"):
+        run("float16")

@@ -90,6 +90,7 @@ def generate_rows(
     guidance: float | None = None,
     blend_passes: int = 3,
     batch_size: int = 32,
+    precision: str = "float32",
 ) -> dict[str, list[np.ndarray]]:
     """Return, per row of ``GENERATED_ROWS``, each condition's hands ``(samples, frames, 30, 3)``.
 
@@ -98,7 +99,7 @@ def generate_rows(
         text_embeddings: ``(conditions, dim)`` the model's text encoder applied to each text.
         conditions: clips at the model's frame rate, each with the text to generate for.
         num_samples: samples per condition (MultiModality needs several).
-        sampler, num_steps, guidance, blend_passes: as ``Both2HandsPipeline.__call__``
+        sampler, num_steps, guidance, blend_passes, precision: as ``Both2HandsPipeline.__call__``
             (``guidance`` None: the model's ``config.guidance``).
         seed: seeds all noise; the same arguments give the same hands.
         batch_size: windows × samples sampled in one batch (32 was the fastest of 16–256 on
@@ -148,6 +149,7 @@ def generate_rows(
             clamp=config.clamp,
             padding_mask=padding,
             generator=generator,
+            precision=precision,
         )
         with torch.inference_mode():
             projected = project_normalized(samples.hands_local, body, stats, model.skeleton)

@@ -31,7 +31,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder
-from both2hands.config import check_guidance
+from both2hands.config import check_guidance, check_precision
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
 from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
 from both2hands.evaluation.metrics import (
@@ -84,7 +84,8 @@ class ProtocolConfig:
         mm_replications: how many of the replications also measure MultiModality (None: all,
             as Guo et al.; 0: none). Default 2: its 100 × 30 samples cost about seven minutes per
             replication on the 2-core CPU, eight times a replication of everything else.
-        sampler, num_steps, guidance, blend_passes: generation, as ``Both2HandsPipeline``.
+        sampler, num_steps, guidance, blend_passes, precision: generation, as
+            ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.
     """
 
@@ -103,11 +104,14 @@ class ProtocolConfig:
     guidance: float | None = None
     """None: the model's ``config.guidance``."""
     blend_passes: int = 3
+    precision: str = "float32"
+    """The denoisers' arithmetic, as ``Both2HandsPipeline.__call__``."""
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.guidance is not None:
             check_guidance(self.guidance)
+        check_precision(self.precision)
         if self.replications < 1:
             raise ValueError(f"replications must be at least 1, got {self.replications}.")
         if self.mm_replications is not None and self.mm_replications < 0:
@@ -332,6 +336,7 @@ def _generate(
         seed=seed,
         guidance=config.guidance,
         blend_passes=config.blend_passes,
+        precision=config.precision,
     )
 
 
@@ -509,5 +514,6 @@ def format_table(result: ProtocolResult) -> str:
         f"{config.split}: {result.info['clips']} clips, {config.replications} replications, "
         f"sampler {config.sampler}{'' if config.num_steps is None else f'-{config.num_steps}'}, "
         f"guidance {config.guidance:g}"
+        + ("" if config.precision == "float32" else f", {config.precision}")
     )
     return "\n".join([header, *lines])

@@ -145,6 +145,8 @@ def test_cli_passes_the_number_of_sampler_steps(
     assert main([*bad, "--guidance", "0"]) == 2
     error = capsys.readouterr().err
     assert "guidance must be positive" in error and error.count("\n") == 1
+    with pytest.raises(ValueError, match="precision must be one of"):
+        ProtocolConfig(precision="half")
     assert main([*bad, "--mm-replications", "-1"]) == 2
     error = capsys.readouterr().err
     assert "mm_replications must be 0" in error and error.count("\n") == 1
