@@ -23,17 +23,23 @@ def _conditions():
     return torch.randn(2, 6, 22, 9, generator=generator), torch.randn(2, 8, generator=generator)
 
 
-def test_both_branches_sampled_with_seeded_determinism(models):
+def _both_branches(models, **extra):
+    """Return ``sample_branches`` keyword arguments for both tiny branches, DDIM 4 steps."""
     body_model, text_model = models
     body, text = _conditions()
-    kwargs = dict(
+    return dict(
         body_denoiser=body_model,
         body=body,
         text_denoiser=text_model,
         text=text,
         sampler="ddim",
         num_steps=4,
+        **extra,
     )
+
+
+def test_both_branches_sampled_with_seeded_determinism(models):
+    kwargs = _both_branches(models)
     first = sample_branches(
         MotionDiffusion(), SHAPE, generator=torch.Generator().manual_seed(1), **kwargs
     )
@@ -120,17 +126,7 @@ def test_needs_a_branch():
 
 
 def test_bfloat16_precision_is_close_to_float32_and_checked(models):
-    body_model, text_model = models
-    body, text = _conditions()
-    kwargs = dict(
-        body_denoiser=body_model,
-        body=body,
-        text_denoiser=text_model,
-        text=text,
-        sampler="ddim",
-        num_steps=4,
-        guidance=2.0,
-    )
+    kwargs = _both_branches(models, guidance=2.0)
 
     def run(precision):
         return sample_branches(
