@@ -8,7 +8,8 @@ requested shape. Then a few prompts that are not in the training set at all are 
 example body. Prints one line per figure.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
-       [--sampler dpm] [--guidance S] [--body-branch diffusion|bilateral|none]
+       [--sampler dpm] [--guidance S] [--precision float32|bfloat16]
+       [--body-branch diffusion|bilateral|none]
 
 ``--body-branch none`` generates from the text alone on each clip's body (the text branch
 projected onto it, no blending): a diagnosis of the text branch, not the gate.
@@ -42,7 +43,9 @@ NOVEL_PROMPTS = (
 
 def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespace) -> np.ndarray:
     """Return the first sample's hand pose ``(frames, 90)`` under the script's settings."""
-    kwargs = dict(text=text, seed=0, sampler=args.sampler, guidance=args.guidance)
+    kwargs = dict(
+        text=text, seed=0, sampler=args.sampler, guidance=args.guidance, precision=args.precision
+    )
     if args.body_branch == "none":
         # The text branch alone on a still body: its local hands are what it generated
         # (projection and inverse kinematics onto any body give them back).
@@ -103,6 +106,7 @@ def main() -> None:
     parser.add_argument("--sampler", default="dpm")
     parser.add_argument("--body", default="examples/body.npz")
     parser.add_argument("--guidance", type=float, default=None, help="default: the model's")
+    parser.add_argument("--precision", choices=("float32", "bfloat16"), default="float32")
     parser.add_argument(
         "--body-branch", default="diffusion", help="diffusion (default), bilateral, or none"
     )

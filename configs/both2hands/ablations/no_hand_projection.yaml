@@ -1,6 +1,8 @@
 # Stage-2 ablation of configs/both2hands/default.yaml: the paper's "w/o hand projection" (the blender
 # reads the text branch's local hands x_T, not X_T projected onto the body); run by
-# scripts/stage2_ablations.sh from the default run's stage-1 state.
+# scripts/stage2_ablations.sh from the default run's stage-1 state. Unlike the default, its
+# blender is the paper's (residual: none, 3,000 steps): the residual adds X_T, which this
+# ablation replaces by the local hands.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
   text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
