@@ -383,7 +383,7 @@ def build_parser() -> argparse.ArgumentParser:
     evaluate.add_argument(
         "--quick",
         action="store_true",
-        help="a smoke test: 64 clips, 3 replications (about 3 minutes on 2 CPU cores)",
+        help="a smoke test: 64 clips, 3 replications (about 2 minutes on 2 CPU cores)",
     )
     evaluate.add_argument("--out", type=Path, default=None, help="write results.json here")
     evaluate.set_defaults(handler=_cmd_evaluate)

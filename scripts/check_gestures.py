@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from both2hands import Both2HandsPipeline
+from both2hands.config import PRECISIONS
 from both2hands.evaluation import GESTURE_NAMES, classify_gestures
 from both2hands.evaluation.shape_requests import requested_shape_labels, shape_requests
 from both2hands.motion import Motion, load_motion
@@ -106,7 +107,7 @@ def main() -> None:
     parser.add_argument("--sampler", default="dpm")
     parser.add_argument("--body", default="examples/body.npz")
     parser.add_argument("--guidance", type=float, default=None, help="default: the model's")
-    parser.add_argument("--precision", choices=("float32", "bfloat16"), default="float32")
+    parser.add_argument("--precision", choices=PRECISIONS, default="float32")
     parser.add_argument(
         "--body-branch", default="diffusion", help="diffusion (default), bilateral, or none"
     )
