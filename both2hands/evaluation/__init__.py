@@ -22,6 +22,7 @@ from both2hands.evaluation.gestures import (
 )
 from both2hands.evaluation.metrics import (
     GaussianStats,
+    compact_pairs,
     diversity,
     euclidean_distances,
     frechet_distance,
@@ -29,6 +30,8 @@ from both2hands.evaluation.metrics import (
     mean_ci95,
     multimodal_distance,
     multimodality,
+    multimodality_of_pairs,
+    multimodality_pairs,
     r_precision,
 )
 from both2hands.evaluation.networks import EvaluatorConfig
@@ -61,6 +64,7 @@ __all__ = [
     "ProtocolConfig",
     "ProtocolResult",
     "classify_gestures",
+    "compact_pairs",
     "confusion_matrix",
     "diversity",
     "euclidean_distances",
@@ -75,6 +79,8 @@ __all__ = [
     "mpjre_degrees",
     "multimodal_distance",
     "multimodality",
+    "multimodality_of_pairs",
+    "multimodality_pairs",
     "r_precision",
     "requested_shape_accuracy",
     "retrieval_validity",

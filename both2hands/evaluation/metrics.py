@@ -14,6 +14,7 @@ import torch
 
 __all__ = [
     "GaussianStats",
+    "compact_pairs",
     "diversity",
     "euclidean_distances",
     "frechet_distance",
@@ -21,6 +22,8 @@ __all__ = [
     "mean_ci95",
     "multimodal_distance",
     "multimodality",
+    "multimodality_of_pairs",
+    "multimodality_pairs",
     "r_precision",
 ]
 
@@ -172,6 +175,54 @@ def diversity(
     return float(np.linalg.norm(features[first] - features[second], axis=1).mean())
 
 
+def multimodality_pairs(
+    conditions: int, samples: int, rng: np.random.Generator, num_pairs: int = 10
+) -> np.ndarray:
+    """Return the sample pairs MultiModality compares: ``(conditions, num_pairs, 2)`` indices.
+
+    Each condition's ``num_pairs`` pairs are distinct sample indices in ``[0, samples)``. A
+    protocol can draw them before generating and generate only the samples they name: at most
+    ``2 × num_pairs`` per condition (about 15 of Guo et al.'s 30 for 10 pairs), with the same
+    distribution of the metric, because the samples of one condition are independent draws.
+    """
+    if samples < 2:
+        raise ValueError(f"MultiModality needs at least 2 samples per condition, got {samples}.")
+    pairs = [np.stack(_distinct_pairs(samples, num_pairs, rng), axis=1) for _ in range(conditions)]
+    return np.stack(pairs) if pairs else np.zeros((0, num_pairs, 2), dtype=np.int64)
+
+
+def multimodality_of_pairs(
+    features: list[np.ndarray | torch.Tensor] | np.ndarray | torch.Tensor, pairs: np.ndarray
+) -> float:
+    """Return the mean distance of ``pairs`` ``(conditions, num_pairs, 2)`` of ``features``.
+
+    ``features[c]`` holds condition ``c``'s samples ``(samples_c, dim)``; ``pairs[c]`` indexes
+    into them. The number of samples may differ between conditions.
+    """
+    pairs = np.asarray(pairs)
+    if pairs.ndim != 3 or pairs.shape[2] != 2 or len(features) != pairs.shape[0]:
+        raise ValueError(
+            f"pairs must be (conditions={len(features)}, num_pairs, 2), got {pairs.shape}."
+        )
+    distances = [
+        np.linalg.norm(condition[index[:, 0]] - condition[index[:, 1]], axis=1)
+        for condition, index in zip(map(_as_array, features), pairs, strict=True)
+    ]
+    return float(np.mean(distances))
+
+
+def compact_pairs(pairs: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+    """Return the sample slots ``pairs`` ``(conditions, num_pairs, 2)`` read, and the pairs
+    re-indexed into them: with ``used, local = compact_pairs(pairs)``, features of only the
+    ``used[c]`` samples of each condition give ``multimodality_of_pairs(compact, local)`` equal
+    to the value of all samples with ``pairs``."""
+    used = [np.unique(condition) for condition in pairs]
+    local = [
+        np.searchsorted(slots, condition) for slots, condition in zip(used, pairs, strict=True)
+    ]
+    return used, np.stack(local) if local else np.asarray(pairs)
+
+
 def multimodality(
     features: np.ndarray | torch.Tensor, rng: np.random.Generator, num_pairs: int = 10
 ) -> float:
@@ -179,16 +230,14 @@ def multimodality(
 
     ``features`` is ``(conditions, samples, dim)``: several samples of each condition (Guo et al.:
     100 conditions × 30 samples, 10 pairs). For each condition ``num_pairs`` pairs of distinct
-    samples are drawn; the result is the mean pair distance over all conditions.
+    samples are drawn (``multimodality_pairs``); the result is the mean pair distance over all
+    conditions.
     """
     features = _as_array(features)
     if features.ndim != 3 or features.shape[1] < 2:
         raise ValueError(f"features must be (conditions, samples >= 2, dim), got {features.shape}.")
-    distances = []
-    for condition in features:
-        first, second = _distinct_pairs(condition.shape[0], num_pairs, rng)
-        distances.append(np.linalg.norm(condition[first] - condition[second], axis=1))
-    return float(np.mean(distances))
+    pairs = multimodality_pairs(features.shape[0], features.shape[1], rng, num_pairs)
+    return multimodality_of_pairs(features, pairs)
 
 
 def mean_ci95(values: np.ndarray | list[float]) -> tuple[float, float | None]:

@@ -36,12 +36,14 @@ from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEv
 from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
 from both2hands.evaluation.metrics import (
     GaussianStats,
+    compact_pairs,
     diversity,
     frechet_distance,
     gaussian_stats,
     mean_ci95,
     multimodal_distance,
-    multimodality,
+    multimodality_of_pairs,
+    multimodality_pairs,
     r_precision,
 )
 from both2hands.evaluation.pose_metrics import hand_pose_l2, mpjre_6d_scaled, mpjre_degrees
@@ -114,6 +116,11 @@ class ProtocolConfig:
         check_precision(self.precision)
         if self.replications < 1:
             raise ValueError(f"replications must be at least 1, got {self.replications}.")
+        if self.mm_conditions < 1 or self.mm_samples < 2 or self.mm_pairs < 1:
+            raise ValueError(
+                "MultiModality needs mm_conditions >= 1, mm_samples >= 2 and mm_pairs >= 1, got "
+                f"{self.mm_conditions}, {self.mm_samples} and {self.mm_pairs}."
+            )
         if self.mm_replications is not None and self.mm_replications < 0:
             raise ValueError(
                 f"mm_replications must be 0 (no MultiModality) or more, got {self.mm_replications}."
@@ -345,26 +352,28 @@ def _multimodality(
 ) -> dict[str, float]:
     """Return each generated row's MultiModality over ``mm_conditions`` random conditions.
 
-    Conditions are generated a few at a time and only their embeddings are kept, so memory does
-    not grow with ``mm_conditions × mm_samples``.
+    The pairs are drawn first and only the samples they compare are generated: about 15 of
+    Guo et al.'s 30 per condition for 10 pairs, with the same distribution of the metric
+    (``multimodality_pairs``). Samples are generated and embedded a few hundred at a time, so
+    memory does not grow with ``mm_conditions × mm_samples``.
     """
     config, clips = context.config, context.split.clips
     chosen = rng.choice(len(clips), size=min(config.mm_conditions, len(clips)), replace=False)
-    per_chunk = max(1, _MM_SAMPLES_PER_CHUNK // config.mm_samples)
+    pairs = multimodality_pairs(len(chosen), config.mm_samples, rng, config.mm_pairs)
+    used, pairs = compact_pairs(pairs)  # the sample slots the pairs read, and pairs into them
+    requests = np.repeat(chosen, [len(u) for u in used])  # one generation per used slot
     embedded: dict[str, list[torch.Tensor]] = {row: [] for row in GENERATED_ROWS}
-    for first in range(0, len(chosen), per_chunk):
-        part = chosen[first : first + per_chunk]
-        samples = _generate(context, texts, part, config.mm_samples, int(rng.integers(2**31)))
+    for first in range(0, len(requests), _MM_SAMPLES_PER_CHUNK):
+        part = requests[first : first + _MM_SAMPLES_PER_CHUNK]
+        samples = _generate(context, texts, part, 1, int(rng.integers(2**31)))
         for row in GENERATED_ROWS:
             motions = [
-                clips[k].with_hands(pose)
-                for k, poses in zip(part, samples[row], strict=True)
-                for pose in poses
+                clips[k].with_hands(poses[0]) for k, poses in zip(part, samples[row], strict=True)
             ]
-            embeddings = context.evaluator.embed_motions(motions)
-            embedded[row].append(embeddings.unflatten(0, (len(part), config.mm_samples)))
+            embedded[row].append(context.evaluator.embed_motions(motions))
+    bounds = np.cumsum([len(u) for u in used])[:-1]
     return {
-        row: multimodality(torch.cat(parts), rng, config.mm_pairs)
+        row: multimodality_of_pairs(np.split(torch.cat(parts).numpy(), bounds), pairs)
         for row, parts in embedded.items()
     }
 

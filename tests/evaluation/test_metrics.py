@@ -8,11 +8,14 @@ import torch
 
 from both2hands.evaluation import (
     GaussianStats,
+    compact_pairs,
     diversity,
     frechet_distance,
     mean_ci95,
     multimodal_distance,
     multimodality,
+    multimodality_of_pairs,
+    multimodality_pairs,
     r_precision,
 )
 
@@ -90,6 +93,41 @@ def test_multimodality_averages_within_condition_distances() -> None:
     assert multimodality(features, np.random.default_rng(0), num_pairs=10) == pytest.approx(3.0)
     with pytest.raises(ValueError, match="samples >= 2"):
         multimodality(features[:, :1], np.random.default_rng(0))
+
+
+def test_multimodality_pairs_are_distinct_in_range_and_reproducible() -> None:
+    pairs = multimodality_pairs(50, 30, np.random.default_rng(3), num_pairs=10)
+    assert pairs.shape == (50, 10, 2)
+    assert pairs.min() >= 0 and pairs.max() < 30
+    assert (pairs[..., 0] != pairs[..., 1]).all()
+    again = multimodality_pairs(50, 30, np.random.default_rng(3), num_pairs=10)
+    np.testing.assert_array_equal(pairs, again)
+    with pytest.raises(ValueError, match="at least 2 samples"):
+        multimodality_pairs(5, 1, np.random.default_rng(0))
+
+
+def test_multimodality_of_pairs_takes_ragged_conditions() -> None:
+    features = [np.array([[0.0, 0.0], [3.0, 4.0]]), np.array([[1.0], [1.0], [7.0]])]
+    pairs = np.array([[[0, 1], [1, 0]], [[0, 2], [1, 2]]])
+    # condition 0: 5, 5; condition 1: 6, 6
+    assert multimodality_of_pairs(features, pairs) == pytest.approx(5.5)
+    with pytest.raises(ValueError, match="pairs must be"):
+        multimodality_of_pairs(features, pairs[:1])
+
+
+def test_compact_pairs_need_only_the_samples_they_read() -> None:
+    rng = np.random.default_rng(0)
+    features = rng.normal(size=(100, 30, 8))
+    pairs = multimodality_pairs(100, 30, np.random.default_rng(1), num_pairs=10)
+    used, local = compact_pairs(pairs)
+    compact = [condition[slots] for condition, slots in zip(features, used, strict=True)]
+    assert multimodality_of_pairs(compact, local) == multimodality_of_pairs(features, pairs)
+    assert multimodality(features, np.random.default_rng(1), num_pairs=10) == (
+        multimodality_of_pairs(features, pairs)
+    )
+    # 10 pairs read at most 20 of the 30 samples, about 15 on average.
+    counts = np.array([len(slots) for slots in used])
+    assert counts.max() <= 20 and 13 < counts.mean() < 17
 
 
 def test_mean_ci95_is_normal_half_width_over_replications() -> None:

@@ -150,3 +150,5 @@ def test_cli_passes_the_number_of_sampler_steps(
     assert main([*bad, "--mm-replications", "-1"]) == 2
     error = capsys.readouterr().err
     assert "mm_replications must be 0" in error and error.count("\n") == 1
+    with pytest.raises(ValueError, match="mm_samples >= 2"):
+        ProtocolConfig(mm_samples=1)
