@@ -84,8 +84,9 @@ class ProtocolConfig:
         mm_conditions, mm_samples, mm_pairs: MultiModality (Guo et al.: 100 conditions × 30
             samples, 10 pairs per condition).
         mm_replications: how many of the replications also measure MultiModality (None: all,
-            as Guo et al.; 0: none). Default 2: its 100 × 30 samples cost about seven minutes per
-            replication on the 2-core CPU, eight times a replication of everything else.
+            as Guo et al.; 0: none). Default 2: even generating only the samples its pairs
+            compare (about 15 of the 30 per condition), it costs about 3.5 minutes per
+            replication on the 2-core CPU, 3.5 times a replication of everything else.
         sampler, num_steps, guidance, blend_passes, precision: generation, as
             ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.

@@ -1,0 +1,27 @@
+"""scripts/profile_protocol.py with a tiny model: one replication, profiled."""
+
+from __future__ import annotations
+
+import importlib.util
+from pathlib import Path
+
+SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "profile_protocol.py"
+
+
+def test_profile_prints_the_table_timings_and_the_profile(
+    tiny_model, tiny_dataset, tiny_evaluator, capsys
+) -> None:
+    spec = importlib.util.spec_from_file_location("profile_protocol", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    module.main(
+        [
+            "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
+            "--evaluator", str(tiny_evaluator), "--max-clips", "32", "--num-steps", "2", "--top", "5",
+        ]
+    )  # fmt: skip
+    out = capsys.readouterr().out
+    assert "test: 32 clips, 1 replications, sampler dpm-2" in out
+    assert out.count("seconds: ") == 1 and "replication " in out
+    # cProfile's listing, sorted by cumulative time: the protocol call itself comes first.
+    assert "Ordered by: cumulative time" in out and "run_protocol" in out
