@@ -5,7 +5,8 @@ hand for a static shape (a `hold`, or the target of a `transition`) is generated
 hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0); the per-finger-curl
 classifier's majority label over the frames where the ground truth holds the shape must be the
 requested shape. Then a few prompts that are not in the training set at all are generated on the
-example body. Prints one line per figure.
+example body. Prints one line per figure, and per split two breakdowns: by whether both hands
+are asked the same shape (with what the misses were), and by what the other hand is asked.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
        [--sampler dpm] [--guidance S] [--precision float32|bfloat16]
@@ -78,6 +79,36 @@ def _breakdown(labels: np.ndarray, requests: list) -> str:
     return "; ".join(parts)
 
 
+def _other_hand(program: dict) -> str:
+    """Return what a hand program asks, as the by-other-hand breakdown groups it."""
+    if program["kind"] == "hold":
+        return "relaxed" if program["shape_a"] == "relaxed" else f"hold {program['shape_a']}"
+    if program["kind"] == "transition":
+        return f"transition to {program['shape_b']}"
+    return "movement"
+
+
+def _by_other_hand(records: list, requests: list, labels: np.ndarray) -> str:
+    """Return hits / requests (and misses left relaxed) grouped by what the other hand is asked:
+    the same target shape, another shape held or transitioned to, staying relaxed, or a
+    movement (circling the thumb, counting up, tapping, waving, wiggling, opening and closing)."""
+    groups: dict[str, list[int]] = {}
+    for request, got in zip(requests, labels, strict=True):
+        other = _other_hand(records[request.clip]["spec"][("left", "right")[1 - request.hand]])
+        wanted = GESTURE_NAMES[request.shape]
+        if other.endswith(f" {wanted}"):
+            group = "same shape"
+        elif other.startswith(("hold ", "transition ")):
+            group = other.split()[0] + " to another shape"
+        else:
+            group = other
+        counts = groups.setdefault(group, [0, 0, 0])
+        counts[0] += got == request.shape
+        counts[1] += 1
+        counts[2] += GESTURE_NAMES[got] == "relaxed"
+    return "; ".join(f"{g} {h}/{n} ({r} relaxed)" for g, (h, n, r) in sorted(groups.items()))
+
+
 def _split_accuracy(
     pipe: Both2HandsPipeline, data: Path, split: str, max_clips: int, args: argparse.Namespace
 ) -> tuple[float, int]:
@@ -96,6 +127,7 @@ def _split_accuracy(
     # One labelling for the breakdown and the accuracy (requested_shape_accuracy's definition).
     labels = requested_shape_labels(hand_poses, requests)
     print(f"  {split}: {_breakdown(labels, requests)}")
+    print(f"  {split} by the other hand: {_by_other_hand(records, requests, labels)}")
     return float(np.mean(labels == [request.shape for request in requests])), len(requests)
 
 
