@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import importlib.util
+from collections.abc import Callable
 from pathlib import Path
+from types import ModuleType
 
 import pytest
 
@@ -29,6 +32,19 @@ def amass_sample_path() -> Path:
 def both57m_example_path() -> Path:
     """Return the path of the real 10-clip BOTH57M example pickle."""
     return _fixture("both57m/ExampleDataset.p")
+
+
+@pytest.fixture(scope="session")
+def load_script() -> Callable[[str], ModuleType]:
+    """Return a loader of ``scripts/<name>.py`` as a module (the scripts are not a package)."""
+
+    def load(name: str) -> ModuleType:
+        spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "scripts" / f"{name}.py")
+        module = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(module)
+        return module
+
+    return load
 
 
 def write_tiny_model(folder: Path, window: int = 40, seed: int = 0) -> Path:

@@ -2,30 +2,18 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
 import numpy as np
 
 from both2hands.evaluation import GESTURE_NAMES
 from both2hands.evaluation.shape_requests import ShapeRequest
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "check_gestures.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("check_gestures", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 def _request(clip: int, hand: int, shape: str) -> ShapeRequest:
     return ShapeRequest(clip, hand, GESTURE_NAMES.index(shape), np.ones(3, dtype=bool))
 
 
-def test_breakdowns_group_requests_by_what_the_other_hand_is_asked() -> None:
-    script = _script()
+def test_breakdowns_group_requests_by_what_the_other_hand_is_asked(load_script) -> None:
+    script = load_script("check_gestures")
     records = [
         {"spec": {"left": {"kind": "hold", "shape_a": "fist"}, "right": {"kind": "hold", "shape_a": "fist"}}},
         {"spec": {"left": {"kind": "hold", "shape_a": "relaxed"}, "right": {"kind": "transition", "shape_a": "fist", "shape_b": "point"}}},

@@ -2,27 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 from both2hands.evaluation import ProtocolConfig, run_protocol
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "compare_samplers.py"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("compare_samplers", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
 
 def test_each_sampler_is_the_protocol_on_its_clips(
-    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, capsys
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, capsys, load_script
 ) -> None:
     out = tmp_path / "samplers.json"
-    _script().main(
+    load_script("compare_samplers").main(
         [
             "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
             "--evaluator", str(tiny_evaluator), "--clips", "40", "--replications", "2", "--ddpm-clips", "32",

@@ -2,19 +2,11 @@
 
 from __future__ import annotations
 
-import importlib.util
-from pathlib import Path
-
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "profile_protocol.py"
-
 
 def test_profile_prints_the_table_timings_and_the_profile(
-    tiny_model, tiny_dataset, tiny_evaluator, capsys
+    tiny_model, tiny_dataset, tiny_evaluator, capsys, load_script
 ) -> None:
-    spec = importlib.util.spec_from_file_location("profile_protocol", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    module.main(
+    load_script("profile_protocol").main(
         [
             "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
             "--evaluator", str(tiny_evaluator), "--max-clips", "32", "--num-steps", "2", "--top", "5",
