@@ -2,14 +2,14 @@
 
 For the synthetic test split and the held-out-phrasing split, every clip whose description asks a
 hand for a static shape (a `hold`, or the target of a `transition`) is generated from its first
-hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0); the per-finger-curl
+hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0 unless --seed); the per-finger-curl
 classifier's majority label over the frames where the ground truth holds the shape must be the
 requested shape. Then a few prompts that are not in the training set at all are generated on the
 example body. Prints one line per figure, and per split two breakdowns: by whether both hands
 are asked the same shape (with what the misses were), and by what the other hand is asked.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
-       [--sampler dpm] [--guidance S] [--precision float32|bfloat16]
+       [--sampler dpm] [--guidance S] [--precision float32|bfloat16] [--seed 0]
        [--body-branch diffusion|bilateral|none]
 
 ``--body-branch none`` generates from the text alone on each clip's body (the text branch
@@ -46,7 +46,11 @@ NOVEL_PROMPTS = (
 def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespace) -> np.ndarray:
     """Return the first sample's hand pose ``(frames, 90)`` under the script's settings."""
     kwargs = dict(
-        text=text, seed=0, sampler=args.sampler, guidance=args.guidance, precision=args.precision
+        text=text,
+        seed=args.seed,
+        sampler=args.sampler,
+        guidance=args.guidance,
+        precision=args.precision,
     )
     if args.body_branch == "none":
         # The text branch alone on a still body: its local hands are what it generated
@@ -140,6 +144,7 @@ def main() -> None:
     parser.add_argument("--body", default="examples/body.npz")
     parser.add_argument("--guidance", type=float, default=None, help="default: the model's")
     parser.add_argument("--precision", choices=PRECISIONS, default="float32")
+    parser.add_argument("--seed", type=int, default=0, help="the sampling noise (the gate: 0)")
     parser.add_argument(
         "--body-branch", default="diffusion", help="diffusion (default), bilateral, or none"
     )
