@@ -378,7 +378,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="replications that also measure MultiModality, 100 conditions x 30 samples each "
-        "(default 2; 0 skips it; about 7 minutes each for the shipped model on 2 CPU cores)",
+        "(default 2; 0 skips it; about 3.5 minutes each for the shipped model on 2 CPU cores)",
     )
     evaluate.add_argument(
         "--quick",

@@ -2,8 +2,8 @@
 
 For the synthetic test split and the held-out-phrasing split, every clip whose description asks a
 hand for a static shape (a `hold`, or the target of a `transition`) is generated from its first
-hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0 unless --seed); the per-finger-curl
-classifier's majority label over the frames where the ground truth holds the shape must be the
+hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0 unless --seed); the
+per-finger-curl classifier's majority label over the frames where the ground truth holds the shape must be the
 requested shape. Then a few prompts that are not in the training set at all are generated on the
 example body. Prints one line per figure, and per split two breakdowns: by whether both hands
 are asked the same shape (with what the misses were), and by what the other hand is asked.
@@ -28,7 +28,12 @@ import numpy as np
 from both2hands import Both2HandsPipeline
 from both2hands.config import PRECISIONS
 from both2hands.evaluation import GESTURE_NAMES, classify_gestures
-from both2hands.evaluation.shape_requests import requested_shape_labels, shape_requests
+from both2hands.evaluation.gestures import HAND_SIDES
+from both2hands.evaluation.shape_requests import (
+    requested_shape,
+    requested_shape_labels,
+    shape_requests,
+)
 from both2hands.motion import Motion, load_motion
 from both2hands.motion.synthetic import load_synthetic_split
 
@@ -83,13 +88,13 @@ def _breakdown(labels: np.ndarray, requests: list) -> str:
     return "; ".join(parts)
 
 
-def _other_hand(program: dict) -> str:
-    """Return what a hand program asks, as the by-other-hand breakdown groups it."""
-    if program["kind"] == "hold":
-        return "relaxed" if program["shape_a"] == "relaxed" else f"hold {program['shape_a']}"
-    if program["kind"] == "transition":
-        return f"transition to {program['shape_b']}"
-    return "movement"
+def _other_hand(program: dict, wanted: str) -> str:
+    """Return the by-other-hand group of a request for ``wanted`` whose other hand runs
+    ``program``."""
+    target = requested_shape(program)
+    if target is not None:
+        return "same shape" if target == wanted else f"{program['kind']} to another shape"
+    return "relaxed" if program["kind"] == "hold" else "movement"
 
 
 def _by_other_hand(records: list, requests: list, labels: np.ndarray) -> str:
@@ -98,15 +103,8 @@ def _by_other_hand(records: list, requests: list, labels: np.ndarray) -> str:
     movement (circling the thumb, counting up, tapping, waving, wiggling, opening and closing)."""
     groups: dict[str, list[int]] = {}
     for request, got in zip(requests, labels, strict=True):
-        other = _other_hand(records[request.clip]["spec"][("left", "right")[1 - request.hand]])
-        wanted = GESTURE_NAMES[request.shape]
-        if other.endswith(f" {wanted}"):
-            group = "same shape"
-        elif other.startswith(("hold ", "transition ")):
-            group = other.split()[0] + " to another shape"
-        else:
-            group = other
-        counts = groups.setdefault(group, [0, 0, 0])
+        program = records[request.clip]["spec"][HAND_SIDES[1 - request.hand]]
+        counts = groups.setdefault(_other_hand(program, GESTURE_NAMES[request.shape]), [0, 0, 0])
         counts[0] += got == request.shape
         counts[1] += 1
         counts[2] += GESTURE_NAMES[got] == "relaxed"

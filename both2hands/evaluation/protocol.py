@@ -362,7 +362,8 @@ def _multimodality(
     chosen = rng.choice(len(clips), size=min(config.mm_conditions, len(clips)), replace=False)
     pairs = multimodality_pairs(len(chosen), config.mm_samples, rng, config.mm_pairs)
     used, pairs = compact_pairs(pairs)  # the sample slots the pairs read, and pairs into them
-    requests = np.repeat(chosen, [len(u) for u in used])  # one generation per used slot
+    counts = [len(slots) for slots in used]
+    requests = np.repeat(chosen, counts)  # one generation per used slot
     embedded: dict[str, list[torch.Tensor]] = {row: [] for row in GENERATED_ROWS}
     for first in range(0, len(requests), _MM_SAMPLES_PER_CHUNK):
         part = requests[first : first + _MM_SAMPLES_PER_CHUNK]
@@ -372,7 +373,7 @@ def _multimodality(
                 clips[k].with_hands(poses[0]) for k, poses in zip(part, samples[row], strict=True)
             ]
             embedded[row].append(context.evaluator.embed_motions(motions))
-    bounds = np.cumsum([len(u) for u in used])[:-1]
+    bounds = np.cumsum(counts)[:-1]
     return {
         row: multimodality_of_pairs(np.split(torch.cat(parts).numpy(), bounds), pairs)
         for row, parts in embedded.items()

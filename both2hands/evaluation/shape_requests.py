@@ -19,7 +19,13 @@ from both2hands.evaluation.gestures import HAND_SIDES, classify_gestures
 from both2hands.motion import Motion
 from both2hands.motion.synthetic.shapes import NUM_GESTURES, NUM_HAND_JOINTS_ONE, key_index
 
-__all__ = ["ShapeRequest", "requested_shape_accuracy", "requested_shape_labels", "shape_requests"]
+__all__ = [
+    "ShapeRequest",
+    "requested_shape",
+    "requested_shape_accuracy",
+    "requested_shape_labels",
+    "shape_requests",
+]
 
 _TARGET = {"hold": "shape_a", "transition": "shape_b"}
 
@@ -38,6 +44,17 @@ class ShapeRequest:
     """``(frames,)`` bool: where the ground-truth hand is labelled with ``shape``."""
 
 
+def requested_shape(program: dict[str, Any]) -> str | None:
+    """Return the static shape a synthetic hand program asks for: a hold's shape or a
+    transition's target, None for a movement or for staying relaxed (which texts may leave
+    unnamed)."""
+    if program["kind"] not in _TARGET or (
+        program["kind"] == "hold" and program["shape_a"] == "relaxed"
+    ):
+        return None
+    return program[_TARGET[program["kind"]]]
+
+
 def shape_requests(
     records: Sequence[dict[str, Any]], clips: Sequence[Motion]
 ) -> list[ShapeRequest]:
@@ -50,12 +67,10 @@ def shape_requests(
     for position, (record, clip) in enumerate(zip(records, clips, strict=True)):
         labels = clip.extras["gesture_labels"]
         for hand, side in enumerate(HAND_SIDES):
-            program = record["spec"][side]
-            if program["kind"] not in _TARGET or (
-                program["kind"] == "hold" and program["shape_a"] == "relaxed"
-            ):
+            target = requested_shape(record["spec"][side])
+            if target is None:
                 continue
-            shape = key_index(program[_TARGET[program["kind"]]])
+            shape = key_index(target)
             frames = labels[:, hand] == shape
             if frames.any():
                 requests.append(ShapeRequest(position, hand, shape, frames))
