@@ -10,6 +10,10 @@ instead of reading them from one pooled vector, where "left hand fist, right han
 "right hand fist, left hand relaxed" are nearly the same. With ``text_layers > 0``, trainable
 self-attention layers first run over the words (and the null slot), so that the words can
 exchange what they refer to ("left" with "fist") before the frames read them.
+With ``hand_tokens``, each hand is its own token (per ``frames_per_token`` frames) carrying a
+learned hand-identity embedding, so that a left-hand token's attention to the words can ask what
+is said of the left hand; the hands exchange through the same self-attention. With
+``frames_per_token = 2`` the sequence stays as long as one token per frame.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -47,6 +51,10 @@ class DenoiserConfig:
     text_layers: int = 0
     """Trainable transformer layers over the word tokens before the frames attend to them (0: the
     frozen encoder's token features, projected, are the memory). Needs ``text_tokens``."""
+    hand_tokens: bool = False
+    """One token per hand (left, right) instead of one token holding both hands (the paper)."""
+    frames_per_token: int = 1
+    """Consecutive frames one token holds (1: one token per frame, as the paper)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -71,6 +79,13 @@ class DenoiserConfig:
                 f"text_layers must be 0, or positive with text_tokens > 0, got "
                 f"text_layers={self.text_layers} with text_tokens={self.text_tokens}."
             )
+        if self.frames_per_token < 1:
+            raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
+        if self.hand_tokens and self.hand_joints % 2:
+            raise ValueError(
+                f"hand_tokens splits the joints into two hands: hand_joints must be even, got "
+                f"{self.hand_joints}."
+            )
         if not 0.0 <= self.condition_dropout < 1.0:
             raise ValueError(f"condition_dropout must be in [0, 1), got {self.condition_dropout}.")
 
@@ -81,9 +96,12 @@ class HandDenoiser(nn.Module):
     def __init__(self, config: DenoiserConfig) -> None:
         super().__init__()
         self.config = config
-        hand_width = config.hand_joints * config.feature_dim
-        body_width = config.body_joints * config.feature_dim
+        hands = 2 if config.hand_tokens else 1
+        hand_width = config.hand_joints * config.feature_dim // hands * config.frames_per_token
+        body_width = config.body_joints * config.feature_dim * config.frames_per_token
         self.input_embedding = nn.Linear(hand_width + body_width, config.latent_dim)
+        if config.hand_tokens:
+            self.hand_embedding = nn.Parameter(torch.randn(2, config.latent_dim) * 0.5)
         self.timestep_embedding = TimestepEmbedding(config.latent_dim)
         if config.text_dim:
             self.text_projection = nn.Linear(config.text_dim, config.latent_dim)
@@ -183,14 +201,12 @@ class HandDenoiser(nn.Module):
                 (classifier-free guidance); by default sampled with ``condition_dropout`` in
                 training and never at inference.
         """
-        batch = noisy_hands.shape[0]
-        tokens = rearrange(noisy_hands, "b t j f -> b t (j f)")
-        if self.uses_body:
-            if body is None:
-                raise ValueError(
-                    "This denoiser is body-conditioned: pass body (batch, frames, 22, 9)."
-                )
-            tokens = torch.cat((tokens, rearrange(body, "b t j f -> b t (j f)")), dim=-1)
+        batch, frames = noisy_hands.shape[:2]
+        if self.uses_body and body is None:
+            raise ValueError("This denoiser is body-conditioned: pass body (batch, frames, 22, 9).")
+        tokens, mask = self._frame_tokens(
+            noisy_hands, body if self.uses_body else None, padding_mask
+        )
         prefix = self.timestep_embedding(timesteps.expand(batch))
         words = None
         if self.uses_text:
@@ -208,12 +224,9 @@ class HandDenoiser(nn.Module):
             if drop_text is not None:
                 text = torch.where(drop_text[:, None], self.null_text.to(text.dtype), text)
             prefix = prefix + self.text_projection((text - self.text_shift) / self.text_scale)
-        frames = tokens.shape[1]
-        sequence = torch.cat((prefix[:, None], self.input_embedding(tokens)), dim=1)
-        sequence = self.positional_encoding(sequence)
-        mask = None
-        if padding_mask is not None:
-            mask = torch.cat((padding_mask.new_zeros(batch, 1), padding_mask), dim=1)
+        sequence = self._sequence(prefix, tokens)
+        if mask is not None:
+            mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
         if words is not None:
             word_features, word_padding = words
             if drop_text is not None:  # a dropped text hides its words too
@@ -236,8 +249,68 @@ class HandDenoiser(nn.Module):
                 hidden = decoder_inference(self.transformer, sequence, memory, mask, memory_mask)
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
-        output = self.output(hidden[:, 1 : 1 + frames])
-        return rearrange(output, "b t (j f) -> b t j f", j=self.config.hand_joints)
+        output = self.output(hidden[:, 1:])
+        hands = 2 if self.config.hand_tokens else 1
+        output = rearrange(
+            output,
+            "b (n h) (p j f) -> b (n p) (h j) f",
+            h=hands,
+            p=self.config.frames_per_token,
+            f=self.config.feature_dim,
+        )
+        return output[:, :frames]
+
+    def _frame_tokens(
+        self, hands: torch.Tensor, body: torch.Tensor | None, padding_mask: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Return the input tokens ``(batch, patches, hands, width)`` and their padding mask
+        ``(batch, patches * hands)``: the frames cut into patches of ``frames_per_token`` (the
+        last one padded), each patch one token, or two with ``hand_tokens`` (left, right)."""
+        batch, frames = hands.shape[:2]
+        per_token = self.config.frames_per_token
+        extra = -frames % per_token
+        if per_token > 1 and padding_mask is not None:
+            # A patch can hold real and padded frames: its padded ones count as zeros, so that
+            # what a caller leaves there (noise, another clip) does not reach the real ones.
+            hands = hands.masked_fill(padding_mask[:, :, None, None], 0.0)
+            if body is not None:
+                body = body.masked_fill(padding_mask[:, :, None, None], 0.0)
+        if extra:
+            hands = nn.functional.pad(hands, (0, 0, 0, 0, 0, extra))
+            if body is not None:
+                body = nn.functional.pad(body, (0, 0, 0, 0, 0, extra))
+            if padding_mask is None:
+                padding_mask = torch.zeros(batch, frames, dtype=torch.bool, device=hands.device)
+            padding_mask = nn.functional.pad(padding_mask, (0, extra), value=True)
+        count = 2 if self.config.hand_tokens else 1
+        tokens = rearrange(hands, "b (n p) (h j) f -> b n h (p j f)", p=per_token, h=count)
+        if body is not None:
+            body = rearrange(body, "b (n p) j f -> b n 1 (p j f)", p=per_token)
+            tokens = torch.cat((tokens, body.expand(-1, -1, count, -1)), dim=-1)
+        mask = None
+        if padding_mask is not None:
+            # A patch is padding only where all of its frames are.
+            mask = rearrange(padding_mask, "b (n p) -> b n p", p=per_token).all(-1)
+            mask = mask.repeat_interleave(count, dim=1)
+        return tokens, mask
+
+    def _sequence(self, prefix: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+        """Return the embedded sequence ``(batch, 1 + patches * hands, latent)``: the prefix, then
+        each patch's tokens (left before right), with the patch's position (the prefix is 0)."""
+        embedded = self.input_embedding(tokens)
+        if self.config.hand_tokens:
+            embedded = embedded + self.hand_embedding.to(embedded.dtype)
+        patches = embedded.shape[1]
+        if patches + 1 > self.positional_encoding.table.shape[0]:
+            raise ValueError(
+                f"Sequence of {patches + 1} tokens exceeds the positional table "
+                f"({self.positional_encoding.table.shape[0]})."
+            )
+        table = self.positional_encoding.table.to(embedded.dtype)
+        embedded = embedded + table[1 : 1 + patches, None]
+        return torch.cat(
+            (prefix[:, None] + table[0], rearrange(embedded, "b n h d -> b (n h) d")), 1
+        )
 
     def _split_text(
         self, text: torch.Tensor
