@@ -3,28 +3,22 @@
 import pytest
 import torch
 
-from both2hands.models import DenoiserConfig, HandDenoiser
+from both2hands.models import DenoiserConfig
 from both2hands.text import TinyClipTextEncoder
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand"]
 
 
-def _denoiser(hand_tokens=True, frames_per_token=2, body_joints=0):
-    torch.manual_seed(0)
-    config = DenoiserConfig(
+def _config(hand_tokens=True, frames_per_token=2, body_joints=0) -> dict:
+    text = {} if body_joints else {"text_dim": 16, "text_tokens": 12}
+    return dict(
         body_joints=body_joints,
-        text_dim=0 if body_joints else 16,
-        text_tokens=0 if body_joints else 12,
         hand_tokens=hand_tokens,
         frames_per_token=frames_per_token,
-        latent_dim=32,
-        num_layers=2,
-        num_heads=2,
-        ff_dim=64,
         dropout=0.0,
+        **text,
     )
-    return HandDenoiser(config).eval()
 
 
 def _swap_hands(hands: torch.Tensor) -> torch.Tensor:
@@ -34,8 +28,10 @@ def _swap_hands(hands: torch.Tensor) -> torch.Tensor:
 @pytest.mark.parametrize(
     ("hand_tokens", "frames_per_token"), [(True, 1), (True, 2), (False, 2), (True, 3)]
 )
-def test_any_length_is_cut_into_patches_and_padding_is_ignored(hand_tokens, frames_per_token):
-    denoiser = _denoiser(hand_tokens, frames_per_token)
+def test_any_length_is_cut_into_patches_and_padding_is_ignored(
+    hand_tokens, frames_per_token, small_denoiser
+):
+    denoiser = small_denoiser(**_config(hand_tokens, frames_per_token))
     text = denoiser.encode_text(ENCODER, TEXTS)
     steps = torch.tensor([10, 600])
     noisy = torch.randn(2, 19, 30, 9)  # not a multiple of 2 or 3: the last patch is padded
@@ -57,10 +53,10 @@ def test_any_length_is_cut_into_patches_and_padding_is_ignored(hand_tokens, fram
         assert (denoiser(last, steps, text=text) - output).abs().max() > 1e-4
 
 
-def test_hand_identity_is_the_only_thing_that_tells_the_hands_apart():
+def test_hand_identity_is_the_only_thing_that_tells_the_hands_apart(small_denoiser):
     # The left and right tokens of a patch share the patch's position, so with equal hand
     # embeddings the network is equivariant to swapping the hands; the learned identities break it.
-    denoiser = _denoiser()
+    denoiser = small_denoiser(**_config())
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 12, 30, 9), torch.tensor([10, 600])
     with torch.no_grad():
@@ -75,15 +71,11 @@ def test_hand_identity_is_the_only_thing_that_tells_the_hands_apart():
         )
 
 
-def test_one_token_per_frame_without_hand_tokens_is_the_paper_layout():
+def test_one_token_per_frame_without_hand_tokens_is_the_paper_layout(small_denoiser):
     # frames_per_token=1 without hand tokens is the paper's denoiser: the parameters of the two
     # layouts load into each other, and the outputs agree.
-    paper = _denoiser(hand_tokens=False, frames_per_token=1)
-    default = HandDenoiser(
-        DenoiserConfig(
-            text_dim=16, text_tokens=12, latent_dim=32, num_layers=2, num_heads=2, ff_dim=64
-        )
-    ).eval()
+    paper = small_denoiser(**_config(hand_tokens=False, frames_per_token=1))
+    default = small_denoiser(text_dim=16, text_tokens=12)
     default.load_state_dict(paper.state_dict())
     text = paper.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 9, 30, 9), torch.tensor([1, 999])
@@ -93,8 +85,8 @@ def test_one_token_per_frame_without_hand_tokens_is_the_paper_layout():
         )
 
 
-def test_body_condition_reaches_both_hands_tokens_and_training_mode_runs():
-    denoiser = _denoiser(body_joints=22)
+def test_body_condition_reaches_both_hands_tokens_and_training_mode_runs(small_denoiser):
+    denoiser = small_denoiser(**_config(body_joints=22))
     noisy, body = torch.randn(2, 11, 30, 9), torch.randn(2, 11, 22, 9)
     steps = torch.tensor([10, 600])
     with torch.no_grad():
@@ -109,12 +101,12 @@ def test_body_condition_reaches_both_hands_tokens_and_training_mode_runs():
     assert denoiser.hand_embedding.grad.abs().sum() > 0
 
 
-def test_bad_patch_settings_are_clear_errors():
+def test_bad_patch_settings_are_clear_errors(small_denoiser):
     with pytest.raises(ValueError, match="frames_per_token must be at least 1"):
         DenoiserConfig(frames_per_token=0)
     with pytest.raises(ValueError, match="hand_joints must be even"):
         DenoiserConfig(hand_joints=15, hand_tokens=True)
-    denoiser = _denoiser()
+    denoiser = small_denoiser(**_config())
     text = denoiser.encode_text(ENCODER, TEXTS[:1])
     with pytest.raises(ValueError, match="exceeds the positional table"):
         denoiser(torch.randn(1, 2 * 1025, 30, 9), torch.tensor([3]), text=text)

@@ -3,26 +3,12 @@
 import pytest
 import torch
 
-from both2hands.models import DenoiserConfig, HandDenoiser
+from both2hands.models import DenoiserConfig
 from both2hands.text import TinyClipTextEncoder
 from both2hands.text.base import token_padding_mask
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist", "wave with the left hand and then relax it"]
-
-
-def _denoiser(tokens=12, layers=0):
-    torch.manual_seed(0)
-    config = DenoiserConfig(
-        text_dim=16,
-        text_tokens=tokens,
-        text_layers=layers,
-        latent_dim=32,
-        num_layers=2,
-        num_heads=2,
-        ff_dim=64,
-    )
-    return HandDenoiser(config).eval()
 
 
 def test_encode_tokens_rows_are_the_sentence_embedding_then_the_tokens():
@@ -41,10 +27,10 @@ def test_encode_tokens_rows_are_the_sentence_embedding_then_the_tokens():
 
 
 @pytest.mark.parametrize("layers", [0, 1])
-def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(layers):
+def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(layers, small_denoiser):
     # layers=1: the words pass a trainable self-attention layer first (text_layers), which must
     # not let padding or a dropped text's words in either.
-    denoiser = _denoiser(layers=layers)
+    denoiser = small_denoiser(text_dim=16, text_tokens=12, text_layers=layers)
     text = denoiser.encode_text(ENCODER, TEXTS)
     assert text.shape == (2, 13, 16)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
@@ -65,11 +51,11 @@ def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(laye
         )
 
 
-def test_text_input_shape_mismatch_is_a_clear_error():
+def test_text_input_shape_mismatch_is_a_clear_error(small_denoiser):
     noisy, steps = torch.randn(1, 5, 30, 9), torch.tensor([3])
     with pytest.raises(ValueError, match=r"\(batch, 13, 16\) from encode_tokens"):
-        _denoiser()(noisy, steps, text=ENCODER.encode(TEXTS[:1]))
-    pooled = _denoiser(tokens=0)
+        small_denoiser(text_dim=16, text_tokens=12)(noisy, steps, text=ENCODER.encode(TEXTS[:1]))
+    pooled = small_denoiser(text_dim=16)
     with pytest.raises(ValueError, match="sentence embeddings"):
         pooled(noisy, steps, text=ENCODER.encode_tokens(TEXTS[:1], 12))
     with pytest.raises(ValueError, match="text_tokens"):
@@ -79,11 +65,11 @@ def test_text_input_shape_mismatch_is_a_clear_error():
 
 
 @pytest.mark.parametrize("layers", [0, 1])
-def test_eval_decoder_path_equals_the_torch_decoder(layers):
+def test_eval_decoder_path_equals_the_torch_decoder(layers, small_denoiser):
     # In eval mode the decoder runs through scaled_dot_product_attention (decoder_inference);
     # it must give nn.TransformerDecoder's result (the training path, here with dropout off) on
     # every real frame, with padded frames and words and a dropped text in the batch.
-    denoiser = _denoiser(layers=layers)
+    denoiser = small_denoiser(text_dim=16, text_tokens=12, text_layers=layers)
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
     padding = torch.zeros(2, 20, dtype=torch.bool)
