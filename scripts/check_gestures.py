@@ -5,8 +5,9 @@ hand for a static shape (a `hold`, or the target of a `transition`) is generated
 hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0 unless --seed); the
 per-finger-curl classifier's majority label over the frames where the ground truth holds the shape must be the
 requested shape. Then a few prompts that are not in the training set at all are generated on the
-example body. Prints one line per figure, and per split two breakdowns: by whether both hands
-are asked the same shape (with what the misses were), and by what the other hand is asked.
+example body. Prints one line per figure, and per split three breakdowns: by whether both hands
+are asked the same shape (with what the misses were), by what the other hand is asked, and by
+the requested shape.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
        [--sampler dpm] [--guidance S] [--precision float32|bfloat16] [--seed 0]
@@ -111,6 +112,28 @@ def _by_other_hand(records: list, requests: list, labels: np.ndarray) -> str:
     return "; ".join(f"{g} {h}/{n} ({r} relaxed)" for g, (h, n, r) in sorted(groups.items()))
 
 
+def _by_shape(requests: list, labels: np.ndarray) -> str:
+    """Return hits / requests per requested shape, the most requested first (ties by name), with
+    what the misses were, the commonest first."""
+    hits: dict[str, int] = {}
+    misses: dict[str, dict[str, int]] = {}
+    for request, got in zip(requests, labels, strict=True):
+        wanted = GESTURE_NAMES[request.shape]
+        hits[wanted] = hits.get(wanted, 0) + int(got == request.shape)
+        wrong = misses.setdefault(wanted, {})
+        if got != request.shape:
+            wrong[GESTURE_NAMES[got]] = wrong.get(GESTURE_NAMES[got], 0) + 1
+    parts = []
+    for wanted, wrong in misses.items():
+        count = hits[wanted] + sum(wrong.values())
+        part = f"{wanted} {hits[wanted]}/{count}"
+        if wrong:
+            listed = sorted(wrong.items(), key=lambda item: (-item[1], item[0]))
+            part += " (misses: " + ", ".join(f"{label} {n}" for label, n in listed) + ")"
+        parts.append((-count, wanted, part))
+    return "; ".join(part for *_, part in sorted(parts))
+
+
 def _split_accuracy(
     pipe: Both2HandsPipeline, data: Path, split: str, max_clips: int, args: argparse.Namespace
 ) -> tuple[float, int]:
@@ -130,6 +153,7 @@ def _split_accuracy(
     labels = requested_shape_labels(hand_poses, requests)
     print(f"  {split}: {_breakdown(labels, requests)}")
     print(f"  {split} by the other hand: {_by_other_hand(records, requests, labels)}")
+    print(f"  {split} by requested shape: {_by_shape(requests, labels)}")
     return float(np.mean(labels == [request.shape for request in requests])), len(requests)
 
 

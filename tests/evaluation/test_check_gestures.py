@@ -36,3 +36,7 @@ def test_breakdowns_group_requests_by_what_the_other_hand_is_asked(load_script) 
     assert script._breakdown(labels, requests) == (
         "symmetric 1/2; asymmetric 1/4; misses: relaxed 3, other hand's shape 1, other 0"
     )
+    assert script._by_shape(requests, labels) == (
+        "fist 2/3 (misses: relaxed 1); point 0/2 (misses: fist 1, relaxed 1); "
+        "v_sign 0/1 (misses: relaxed 1)"
+    )
