@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Trains the model shipped inside the package: writes the synthetic benchmark if it is missing,
-# trains configs/both2hands/default.yaml (52 min measured on the 2-core CPU; resumes if
+# trains configs/both2hands/default.yaml (50–52 min measured on the 2-core CPU; resumes if
 # interrupted),
 # and copies the exported model folder to both2hands/assets/default_model.
 set -euo pipefail
