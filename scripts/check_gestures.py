@@ -3,8 +3,8 @@
 For the synthetic test split and the held-out-phrasing split, every clip whose description asks a
 hand for a static shape (a `hold`, or the target of a `transition`) is generated from its first
 hand sentence and its own body (text + body, DPM-Solver++ 20 steps, seed 0 unless --seed); the
-per-finger-curl classifier's majority label over the frames where the ground truth holds the shape must be the
-requested shape. Then a few prompts that are not in the training set at all are generated on the
+per-finger-curl classifier's majority label over the frames where the ground truth holds the
+shape must be the requested shape. Then a few prompts that are not in the training set at all are generated on the
 example body. Prints one line per figure, and per split three breakdowns: by whether both hands
 are asked the same shape (with what the misses were), by what the other hand is asked, and by
 the requested shape.
@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -115,23 +116,17 @@ def _by_other_hand(records: list, requests: list, labels: np.ndarray) -> str:
 def _by_shape(requests: list, labels: np.ndarray) -> str:
     """Return hits / requests per requested shape, the most requested first (ties by name), with
     what the misses were, the commonest first."""
-    hits: dict[str, int] = {}
-    misses: dict[str, dict[str, int]] = {}
+    made: dict[str, Counter] = {}  # requested shape -> the labels it got
     for request, got in zip(requests, labels, strict=True):
-        wanted = GESTURE_NAMES[request.shape]
-        hits[wanted] = hits.get(wanted, 0) + int(got == request.shape)
-        wrong = misses.setdefault(wanted, {})
-        if got != request.shape:
-            wrong[GESTURE_NAMES[got]] = wrong.get(GESTURE_NAMES[got], 0) + 1
+        made.setdefault(GESTURE_NAMES[request.shape], Counter())[GESTURE_NAMES[got]] += 1
     parts = []
-    for wanted, wrong in misses.items():
-        count = hits[wanted] + sum(wrong.values())
-        part = f"{wanted} {hits[wanted]}/{count}"
-        if wrong:
-            listed = sorted(wrong.items(), key=lambda item: (-item[1], item[0]))
-            part += " (misses: " + ", ".join(f"{label} {n}" for label, n in listed) + ")"
-        parts.append((-count, wanted, part))
-    return "; ".join(part for *_, part in sorted(parts))
+    for wanted, got in sorted(made.items(), key=lambda item: (-item[1].total(), item[0])):
+        part = f"{wanted} {got[wanted]}/{got.total()}"
+        misses = sorted((-n, label) for label, n in got.items() if label != wanted)
+        if misses:
+            part += " (misses: " + ", ".join(f"{label} {-n}" for n, label in misses) + ")"
+        parts.append(part)
+    return "; ".join(parts)
 
 
 def _split_accuracy(

@@ -96,8 +96,8 @@ class HandDenoiser(nn.Module):
     def __init__(self, config: DenoiserConfig) -> None:
         super().__init__()
         self.config = config
-        hands = 2 if config.hand_tokens else 1
-        hand_width = config.hand_joints * config.feature_dim // hands * config.frames_per_token
+        joints_per_token = config.hand_joints // self.tokens_per_patch
+        hand_width = joints_per_token * config.feature_dim * config.frames_per_token
         body_width = config.body_joints * config.feature_dim * config.frames_per_token
         self.input_embedding = nn.Linear(hand_width + body_width, config.latent_dim)
         if config.hand_tokens:
@@ -139,6 +139,11 @@ class HandDenoiser(nn.Module):
                 layer, config.num_layers, enable_nested_tensor=False
             )
         self.output = nn.Linear(config.latent_dim, hand_width)
+
+    @property
+    def tokens_per_patch(self) -> int:
+        """Return how many tokens a patch of frames becomes: 2 with ``hand_tokens``, else 1."""
+        return 2 if self.config.hand_tokens else 1
 
     @property
     def uses_body(self) -> bool:
@@ -249,12 +254,10 @@ class HandDenoiser(nn.Module):
                 hidden = decoder_inference(self.transformer, sequence, memory, mask, memory_mask)
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
-        output = self.output(hidden[:, 1:])
-        hands = 2 if self.config.hand_tokens else 1
         output = rearrange(
-            output,
+            self.output(hidden[:, 1:]),
             "b (n h) (p j f) -> b (n p) (h j) f",
-            h=hands,
+            h=self.tokens_per_patch,
             p=self.config.frames_per_token,
             f=self.config.feature_dim,
         )
@@ -282,7 +285,7 @@ class HandDenoiser(nn.Module):
             if padding_mask is None:
                 padding_mask = torch.zeros(batch, frames, dtype=torch.bool, device=hands.device)
             padding_mask = nn.functional.pad(padding_mask, (0, extra), value=True)
-        count = 2 if self.config.hand_tokens else 1
+        count = self.tokens_per_patch
         tokens = rearrange(hands, "b (n p) (h j) f -> b n h (p j f)", p=per_token, h=count)
         if body is not None:
             body = rearrange(body, "b (n p) j f -> b n 1 (p j f)", p=per_token)
@@ -300,14 +303,8 @@ class HandDenoiser(nn.Module):
         embedded = self.input_embedding(tokens)
         if self.config.hand_tokens:
             embedded = embedded + self.hand_embedding.to(embedded.dtype)
-        patches = embedded.shape[1]
-        if patches + 1 > self.positional_encoding.table.shape[0]:
-            raise ValueError(
-                f"Sequence of {patches + 1} tokens exceeds the positional table "
-                f"({self.positional_encoding.table.shape[0]})."
-            )
-        table = self.positional_encoding.table.to(embedded.dtype)
-        embedded = embedded + table[1 : 1 + patches, None]
+        table = self.positional_encoding.rows(1 + embedded.shape[1], embedded.dtype)
+        embedded = embedded + table[1:, None]
         return torch.cat(
             (prefix[:, None] + table[0], rearrange(embedded, "b n h d -> b (n h) d")), 1
         )

@@ -40,14 +40,17 @@ class SinusoidalPositionalEncoding(nn.Module):
         table = sinusoidal_embedding(torch.arange(max_length), dim)
         self.register_buffer("table", table, persistent=False)
 
-    def forward(self, sequence: torch.Tensor) -> torch.Tensor:
-        """Return ``sequence + PE[:length]`` ``(batch, length, dim)``."""
-        length = sequence.shape[1]
+    def rows(self, length: int, dtype: torch.dtype) -> torch.Tensor:
+        """Return the first ``length`` position features ``(length, dim)`` in ``dtype``."""
         if length > self.table.shape[0]:
             raise ValueError(
                 f"Sequence of {length} tokens exceeds the positional table ({self.table.shape[0]})."
             )
-        return sequence + self.table[:length].to(sequence.dtype)
+        return self.table[:length].to(dtype)
+
+    def forward(self, sequence: torch.Tensor) -> torch.Tensor:
+        """Return ``sequence + PE[:length]`` ``(batch, length, dim)``."""
+        return sequence + self.rows(sequence.shape[1], sequence.dtype)
 
 
 class TimestepEmbedding(nn.Module):
