@@ -54,7 +54,16 @@ class OptimConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.995
     warmup_steps: int = 0
-    """Linear learning-rate warm-up at the start of each stage; constant afterwards."""
+    """Linear learning-rate warm-up at the start of each stage."""
+    lr_decay: Literal["constant", "cosine"] = "constant"
+    """The learning rate after the warm-up: ``"constant"`` (the paper), or ``"cosine"``, which
+    decays it to zero over the rest of each stage (``diffusers``' cosine schedule)."""
+
+    def __post_init__(self) -> None:
+        if self.lr_decay not in ("constant", "cosine"):
+            raise ValueError(
+                f"optim.lr_decay must be 'constant' or 'cosine', got {self.lr_decay!r}."
+            )
 
 
 @dataclass(frozen=True)

@@ -28,6 +28,7 @@ from pathlib import Path
 import torch
 import yaml
 from accelerate import Accelerator
+from diffusers.optimization import get_cosine_schedule_with_warmup
 from diffusers.training_utils import EMAModel
 from safetensors import safe_open
 from safetensors.torch import load_file, save_file
@@ -39,7 +40,7 @@ from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
 from both2hands.motion import Motion, mirror_motion
-from both2hands.training.config import TrainConfig
+from both2hands.training.config import OptimConfig, TrainConfig
 from both2hands.training.data import FeatureBank
 from both2hands.training.objectives import NoiseDraw, Stage1Objective, Stage2Objective
 from both2hands.training.stage2_inputs import SampledBranchOutputs, sample_branch_outputs
@@ -49,6 +50,16 @@ __all__ = ["train"]
 
 _EMA_FILES = ("ema_denoisers.safetensors", "ema_blender.safetensors")
 _PROGRESS_FILE = "progress.json"
+
+
+def _lr_schedule(
+    optimizer: torch.optim.Optimizer, optim: OptimConfig, steps: int
+) -> torch.optim.lr_scheduler.LambdaLR:
+    """One stage's learning-rate schedule (``OptimConfig.warmup_steps`` and ``lr_decay``)."""
+    if optim.lr_decay == "cosine":
+        return get_cosine_schedule_with_warmup(optimizer, optim.warmup_steps, steps)
+    warmup = max(optim.warmup_steps, 1)
+    return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: min(1.0, (step + 1) / warmup))
 
 
 def _save_ema(ema: EMAModel, path: Path) -> None:
@@ -348,13 +359,8 @@ def train(
     ema_denoisers = EMAModel(denoiser_params, decay=optim.ema_decay)
     ema_blender = EMAModel(run.blender.parameters(), decay=optim.ema_decay)
     emas = (ema_denoisers, ema_blender)
-    warmup = max(optim.warmup_steps, 1)
-    schedule1 = torch.optim.lr_scheduler.LambdaLR(
-        optimizer1, lambda step: min(1.0, (step + 1) / warmup)
-    )
-    schedule2 = torch.optim.lr_scheduler.LambdaLR(
-        optimizer2, lambda step: min(1.0, (step + 1) / warmup)
-    )
+    schedule1 = _lr_schedule(optimizer1, optim, config.stage1_steps)
+    schedule2 = _lr_schedule(optimizer2, optim, config.stage2_steps)
     stage1, optimizer1, stage2, optimizer2, schedule1, schedule2 = accelerator.prepare(
         stage1, optimizer1, stage2, optimizer2, schedule1, schedule2
     )
