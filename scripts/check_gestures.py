@@ -10,7 +10,7 @@ are asked the same shape (with what the misses were), by what the other hand is 
 the requested shape.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
-       [--sampler dpm] [--guidance S] [--precision float32|bfloat16] [--seed 0]
+       [--sampler dpm] [--steps N] [--guidance S] [--precision float32|bfloat16] [--seed 0]
        [--body-branch diffusion|bilateral|none]
 
 ``--body-branch none`` generates from the text alone on each clip's body (the text branch
@@ -56,6 +56,7 @@ def _generate(pipe: Both2HandsPipeline, text: str, body, args: argparse.Namespac
         text=text,
         seed=args.seed,
         sampler=args.sampler,
+        num_steps=args.steps,
         guidance=args.guidance,
         precision=args.precision,
     )
@@ -158,6 +159,7 @@ def main() -> None:
     parser.add_argument("--data", type=Path, default=Path("data/synthetic"))
     parser.add_argument("--max-clips", type=int, default=150)
     parser.add_argument("--sampler", default="dpm")
+    parser.add_argument("--steps", type=int, default=None, help="default: the sampler's")
     parser.add_argument("--body", default="examples/body.npz")
     parser.add_argument("--guidance", type=float, default=None, help="default: the model's")
     parser.add_argument("--precision", choices=PRECISIONS, default="float32")

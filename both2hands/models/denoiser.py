@@ -14,6 +14,10 @@ With ``hand_tokens``, each hand is its own token (per ``frames_per_token`` frame
 learned hand-identity embedding, so that a left-hand token's attention to the words can ask what
 is said of the left hand; the hands exchange through the same self-attention. With
 ``frames_per_token = 2`` the sequence stays as long as one token per frame.
+With ``hand_text_layers > 0`` as well, a small reader first asks the words once per hand: the
+two hand identities are the queries of its decoder layers, and what each reads (a per-hand code)
+is added to all of that hand's tokens, so that the frame tokens start from what the text asks of
+their hand instead of each having to find it among the words.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -55,6 +59,9 @@ class DenoiserConfig:
     """One token per hand (left, right) instead of one token holding both hands (the paper)."""
     frames_per_token: int = 1
     """Consecutive frames one token holds (1: one token per frame, as the paper)."""
+    hand_text_layers: int = 0
+    """Decoder layers of the per-hand text reader (0: none). Needs ``hand_tokens`` and
+    ``text_tokens``."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -78,6 +85,14 @@ class DenoiserConfig:
             raise ValueError(
                 f"text_layers must be 0, or positive with text_tokens > 0, got "
                 f"text_layers={self.text_layers} with text_tokens={self.text_tokens}."
+            )
+        if self.hand_text_layers < 0 or (
+            self.hand_text_layers and not (self.hand_tokens and self.text_tokens)
+        ):
+            raise ValueError(
+                f"hand_text_layers must be 0, or positive with hand_tokens and text_tokens > 0, "
+                f"got hand_text_layers={self.hand_text_layers} with hand_tokens="
+                f"{self.hand_tokens}, text_tokens={self.text_tokens}."
             )
         if self.frames_per_token < 1:
             raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
@@ -130,6 +145,9 @@ class HandDenoiser(nn.Module):
             self.word_encoder = nn.TransformerEncoder(
                 word_layer, config.text_layers, enable_nested_tensor=False
             )
+        if config.hand_text_layers:
+            reader_layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
+            self.hand_reader = nn.TransformerDecoder(reader_layer, config.hand_text_layers)
         if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.transformer = nn.TransformerDecoder(layer, config.num_layers)
@@ -229,29 +247,18 @@ class HandDenoiser(nn.Module):
             if drop_text is not None:
                 text = torch.where(drop_text[:, None], self.null_text.to(text.dtype), text)
             prefix = prefix + self.text_projection((text - self.text_shift) / self.text_scale)
-        sequence = self._sequence(prefix, tokens)
+        memory = None
+        if words is not None:
+            memory, memory_mask = self._memory(words, drop_text)
+        hand_codes = None
+        if self.config.hand_text_layers:
+            queries = self.hand_embedding.to(memory.dtype).expand(batch, -1, -1)
+            hand_codes = self._decode(self.hand_reader, queries, memory, None, memory_mask)
+        sequence = self._sequence(prefix, tokens, hand_codes)
         if mask is not None:
             mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
-        if words is not None:
-            word_features, word_padding = words
-            if drop_text is not None:  # a dropped text hides its words too
-                word_padding = word_padding | drop_text[:, None]
-            null = self.null_word.to(word_features.dtype).expand(batch, 1, -1)
-            memory = torch.cat((null, word_features), dim=1)
-            memory_mask = torch.cat((word_padding.new_zeros(batch, 1), word_padding), dim=1)
-            if self.config.text_layers:
-                # The null slot is never masked, so no row is empty; a dropped text's slot sees
-                # only itself, so nothing of the text reaches the unconditional prediction.
-                memory = self.word_encoder(memory, src_key_padding_mask=memory_mask)
-            if self.training:
-                hidden = self.transformer(
-                    sequence,
-                    memory,
-                    tgt_key_padding_mask=mask,
-                    memory_key_padding_mask=memory_mask,
-                )
-            else:
-                hidden = decoder_inference(self.transformer, sequence, memory, mask, memory_mask)
+        if memory is not None:
+            hidden = self._decode(self.transformer, sequence, memory, mask, memory_mask)
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
         output = rearrange(
@@ -262,6 +269,39 @@ class HandDenoiser(nn.Module):
             f=self.config.feature_dim,
         )
         return output[:, :frames]
+
+    def _memory(
+        self, words: tuple[torch.Tensor, torch.Tensor], drop_text: torch.Tensor | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Return what the decoders attend to, ``(batch, 1 + words, latent)``: the null slot, then
+        the embedded words; and its padding mask, where a dropped text hides all its words."""
+        word_features, word_padding = words
+        batch = word_features.shape[0]
+        if drop_text is not None:
+            word_padding = word_padding | drop_text[:, None]
+        null = self.null_word.to(word_features.dtype).expand(batch, 1, -1)
+        memory = torch.cat((null, word_features), dim=1)
+        memory_mask = torch.cat((word_padding.new_zeros(batch, 1), word_padding), dim=1)
+        if self.config.text_layers:
+            # The null slot is never masked, so no row is empty; a dropped text's slot sees
+            # only itself, so nothing of the text reaches the unconditional prediction.
+            memory = self.word_encoder(memory, src_key_padding_mask=memory_mask)
+        return memory, memory_mask
+
+    def _decode(
+        self,
+        decoder: nn.TransformerDecoder,
+        sequence: torch.Tensor,
+        memory: torch.Tensor,
+        mask: torch.Tensor | None,
+        memory_mask: torch.Tensor,
+    ) -> torch.Tensor:
+        """Return ``decoder(sequence, memory)``: torch's in training, ``decoder_inference`` in eval."""
+        if self.training:
+            return decoder(
+                sequence, memory, tgt_key_padding_mask=mask, memory_key_padding_mask=memory_mask
+            )
+        return decoder_inference(decoder, sequence, memory, mask, memory_mask)
 
     def _frame_tokens(
         self, hands: torch.Tensor, body: torch.Tensor | None, padding_mask: torch.Tensor | None
@@ -297,12 +337,17 @@ class HandDenoiser(nn.Module):
             mask = mask.repeat_interleave(count, dim=1)
         return tokens, mask
 
-    def _sequence(self, prefix: torch.Tensor, tokens: torch.Tensor) -> torch.Tensor:
+    def _sequence(
+        self, prefix: torch.Tensor, tokens: torch.Tensor, hand_codes: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Return the embedded sequence ``(batch, 1 + patches * hands, latent)``: the prefix, then
-        each patch's tokens (left before right), with the patch's position (the prefix is 0)."""
+        each patch's tokens (left before right), with the patch's position (the prefix is 0) and,
+        from the per-hand reader, their hand's code ``hand_codes`` ``(batch, 2, latent)``."""
         embedded = self.input_embedding(tokens)
         if self.config.hand_tokens:
             embedded = embedded + self.hand_embedding.to(embedded.dtype)
+        if hand_codes is not None:
+            embedded = embedded + hand_codes[:, None].to(embedded.dtype)
         table = self.positional_encoding.rows(1 + embedded.shape[1], embedded.dtype)
         embedded = embedded + table[1:, None]
         return torch.cat(

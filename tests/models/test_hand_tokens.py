@@ -53,10 +53,12 @@ def test_any_length_is_cut_into_patches_and_padding_is_ignored(
         assert (denoiser(last, steps, text=text) - output).abs().max() > 1e-4
 
 
-def test_hand_identity_is_the_only_thing_that_tells_the_hands_apart(small_denoiser):
+@pytest.mark.parametrize("reader_layers", [0, 1])
+def test_hand_identity_is_the_only_thing_that_tells_the_hands_apart(reader_layers, small_denoiser):
     # The left and right tokens of a patch share the patch's position, so with equal hand
-    # embeddings the network is equivariant to swapping the hands; the learned identities break it.
-    denoiser = small_denoiser(**_config())
+    # embeddings the network is equivariant to swapping the hands; the learned identities break
+    # it. They are also the per-hand reader's queries (hand_text_layers): equal ones read alike.
+    denoiser = small_denoiser(**_config(), hand_text_layers=reader_layers)
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 12, 30, 9), torch.tensor([10, 600])
     with torch.no_grad():
@@ -110,3 +112,32 @@ def test_bad_patch_settings_are_clear_errors(small_denoiser):
     text = denoiser.encode_text(ENCODER, TEXTS[:1])
     with pytest.raises(ValueError, match="exceeds the positional table"):
         denoiser(torch.randn(1, 2 * 1025, 30, 9), torch.tensor([3]), text=text)
+
+
+def test_the_hand_reader_gives_each_hand_what_the_words_say_of_it(small_denoiser):
+    # The reader's two codes (one per hand identity) are added to every token of their hand:
+    # swapping the right hand's codes of two texts changes the right hand's prediction at every
+    # frame (the left hand's too, through self-attention). Training mode (dropout 0) runs torch's decoder, whose
+    # output a hook can replace; no text is dropped.
+    denoiser = small_denoiser(**_config(), hand_text_layers=1).train()
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    noisy, steps = torch.randn(2, 12, 30, 9), torch.tensor([10, 600])
+    keep = torch.zeros(2, dtype=torch.bool)
+    captured = []
+    handle = denoiser.hand_reader.register_forward_hook(lambda m, i, out: captured.append(out))
+    with torch.no_grad():
+        output = denoiser(noisy, steps, text=text, drop_text=keep)
+    handle.remove()
+    (codes,) = captured
+    assert codes.shape == (2, 2, 32)
+    assert (codes[:, 0] - codes[:, 1]).abs().max() > 1e-3  # the two hands read differently
+
+    def swap_right_codes(module, inputs, out):
+        return torch.stack((out[:, 0], out.flip(0)[:, 1]), dim=1)
+
+    handle = denoiser.hand_reader.register_forward_hook(swap_right_codes)
+    with torch.no_grad():
+        swapped = denoiser(noisy, steps, text=text, drop_text=keep)
+    handle.remove()
+    change = (swapped - output).abs().amax(dim=3)  # (batch, frames, joints)
+    assert change[:, :, 15:].amax(dim=2).min() > 1e-4

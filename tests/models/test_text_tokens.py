@@ -26,11 +26,14 @@ def test_encode_tokens_rows_are_the_sentence_embedding_then_the_tokens():
         ENCODER.encode_tokens(TEXTS, 0)
 
 
-@pytest.mark.parametrize("layers", [0, 1])
-def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(layers, small_denoiser):
-    # layers=1: the words pass a trainable self-attention layer first (text_layers), which must
-    # not let padding or a dropped text's words in either.
-    denoiser = small_denoiser(text_dim=16, text_tokens=12, text_layers=layers)
+# The words' own layers (text_layers) and the per-hand reader (hand_text_layers) are further
+# paths from the words to the output; none may let padding or a dropped text's words in.
+WORD_PATHS = [{}, {"text_layers": 1}, {"hand_tokens": True, "hand_text_layers": 1}]
+
+
+@pytest.mark.parametrize("paths", WORD_PATHS)
+def test_token_denoiser_reads_words_ignores_padding_and_hides_dropped_words(paths, small_denoiser):
+    denoiser = small_denoiser(text_dim=16, text_tokens=12, **paths)
     text = denoiser.encode_text(ENCODER, TEXTS)
     assert text.shape == (2, 13, 16)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
@@ -62,14 +65,20 @@ def test_text_input_shape_mismatch_is_a_clear_error(small_denoiser):
         DenoiserConfig(text_tokens=4)
     with pytest.raises(ValueError, match="text_layers"):
         DenoiserConfig(text_dim=16, text_layers=1)
+    with pytest.raises(
+        ValueError, match="hand_text_layers must be 0, or positive with hand_tokens"
+    ):
+        DenoiserConfig(text_dim=16, text_tokens=12, hand_text_layers=1)
+    with pytest.raises(ValueError, match="hand_text_layers"):
+        DenoiserConfig(hand_tokens=True, hand_text_layers=2)
 
 
-@pytest.mark.parametrize("layers", [0, 1])
-def test_eval_decoder_path_equals_the_torch_decoder(layers, small_denoiser):
-    # In eval mode the decoder runs through scaled_dot_product_attention (decoder_inference);
-    # it must give nn.TransformerDecoder's result (the training path, here with dropout off) on
+@pytest.mark.parametrize("paths", WORD_PATHS)
+def test_eval_decoder_path_equals_the_torch_decoder(paths, small_denoiser):
+    # In eval mode the decoders run through scaled_dot_product_attention (decoder_inference);
+    # they must give nn.TransformerDecoder's result (the training path, here with dropout off) on
     # every real frame, with padded frames and words and a dropped text in the batch.
-    denoiser = small_denoiser(text_dim=16, text_tokens=12, text_layers=layers)
+    denoiser = small_denoiser(text_dim=16, text_tokens=12, **paths)
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 20, 30, 9), torch.tensor([10, 600])
     padding = torch.zeros(2, 20, dtype=torch.bool)
