@@ -62,6 +62,9 @@ class DenoiserConfig:
     hand_text_layers: int = 0
     """Decoder layers of the per-hand text reader (0: none). Needs ``hand_tokens`` and
     ``text_tokens``."""
+    summary_loss: float = 0.0
+    """Weight of an auxiliary loss in stage 1: from its hand's code alone, a linear head predicts
+    each hand's mean local features over the window (0: none). Needs ``hand_text_layers``."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -93,6 +96,11 @@ class DenoiserConfig:
                 f"hand_text_layers must be 0, or positive with hand_tokens and text_tokens > 0, "
                 f"got hand_text_layers={self.hand_text_layers} with hand_tokens="
                 f"{self.hand_tokens}, text_tokens={self.text_tokens}."
+            )
+        if self.summary_loss < 0 or (self.summary_loss and not self.hand_text_layers):
+            raise ValueError(
+                f"summary_loss must be 0, or positive with hand_text_layers > 0, got "
+                f"summary_loss={self.summary_loss} with hand_text_layers={self.hand_text_layers}."
             )
         if self.frames_per_token < 1:
             raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
@@ -148,6 +156,9 @@ class HandDenoiser(nn.Module):
         if config.hand_text_layers:
             reader_layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.hand_reader = nn.TransformerDecoder(reader_layer, config.hand_text_layers)
+        if config.summary_loss:
+            joints_per_hand = config.hand_joints // 2
+            self.summary_head = nn.Linear(config.latent_dim, joints_per_hand * config.feature_dim)
         if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.transformer = nn.TransformerDecoder(layer, config.num_layers)
@@ -252,8 +263,7 @@ class HandDenoiser(nn.Module):
             memory, memory_mask = self._memory(words, drop_text)
         hand_codes = None
         if self.config.hand_text_layers:
-            queries = self.hand_embedding.to(memory.dtype).expand(batch, -1, -1)
-            hand_codes = self._decode(self.hand_reader, queries, memory, None, memory_mask)
+            hand_codes = self._hand_codes(memory, memory_mask)
         sequence = self._sequence(prefix, tokens, hand_codes)
         if mask is not None:
             mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
@@ -269,6 +279,21 @@ class HandDenoiser(nn.Module):
             f=self.config.feature_dim,
         )
         return output[:, :frames]
+
+    def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:
+        """Return the summary head's prediction ``(batch, hand_joints, feature_dim)``: each hand's
+        mean local features over the window, read from its code alone (``summary_loss``)."""
+        if not self.config.summary_loss:
+            raise ValueError("This denoiser has no summary head (summary_loss is 0).")
+        _, words = self._split_text(text)
+        memory, memory_mask = self._memory(words, drop_text)
+        summary = self.summary_head(self._hand_codes(memory, memory_mask))
+        return summary.reshape(text.shape[0], self.config.hand_joints, self.config.feature_dim)
+
+    def _hand_codes(self, memory: torch.Tensor, memory_mask: torch.Tensor) -> torch.Tensor:
+        """Return the per-hand reader's codes ``(batch, 2, latent)`` (left, right)."""
+        queries = self.hand_embedding.to(memory.dtype).expand(memory.shape[0], -1, -1)
+        return self._decode(self.hand_reader, queries, memory, None, memory_mask)
 
     def _memory(
         self, words: tuple[torch.Tensor, torch.Tensor], drop_text: torch.Tensor | None

@@ -20,7 +20,7 @@ from both2hands.projection import project_normalized
 from both2hands.training.config import BlendLossConfig
 from both2hands.training.data import FeatureBatch
 
-__all__ = ["NoiseDraw", "Stage1Objective", "Stage2Objective", "masked_l1"]
+__all__ = ["NoiseDraw", "Stage1Objective", "Stage2Objective", "masked_l1", "summary_l1"]
 
 
 def masked_l1(
@@ -114,7 +114,24 @@ class Stage1Objective(nn.Module):
         )
         loss_body = masked_l1(hands_body, batch.hands_global, batch.padding)
         loss_text = masked_l1(hands_local, batch.hands_local, batch.padding)
-        return {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
+        losses = {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
+        weight = self.text_denoiser.config.summary_loss
+        if weight:
+            losses["loss_summary"] = summary_l1(self.text_denoiser, batch, text, draw.drop_text)
+            losses["loss"] = losses["loss"] + weight * losses["loss_summary"]
+        return losses
+
+
+def summary_l1(
+    text_denoiser: HandDenoiser, batch: FeatureBatch, text: torch.Tensor, drop_text: torch.Tensor
+) -> torch.Tensor:
+    """Return the L1 error of the text denoiser's summary head against each window's mean local
+    hands over its real frames, on the samples whose text is not dropped (0 if all are)."""
+    valid = (~batch.padding).to(batch.hands_local.dtype)[:, :, None, None]
+    target = (batch.hands_local * valid).sum(1) / valid.sum(1).clamp_min(1.0)
+    error = (text_denoiser.summarize(text, drop_text) - target).abs().mean(dim=(1, 2))
+    kept = (~drop_text).to(error.dtype)
+    return (error * kept).sum() / kept.sum().clamp_min(1.0)
 
 
 class Stage2Objective(nn.Module):

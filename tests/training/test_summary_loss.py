@@ -1,0 +1,89 @@
+"""The text denoiser's auxiliary summary loss (``DenoiserConfig.summary_loss``)."""
+
+import pytest
+import torch
+
+from both2hands.models import DenoiserConfig, HandDenoiser
+from both2hands.text import TinyClipTextEncoder
+from both2hands.training.data import FeatureBatch
+from both2hands.training.objectives import summary_l1
+
+ENCODER = TinyClipTextEncoder()
+TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
+
+
+def _denoiser() -> HandDenoiser:
+    torch.manual_seed(0)
+    config = DenoiserConfig(
+        text_dim=16,
+        text_tokens=12,
+        hand_tokens=True,
+        frames_per_token=2,
+        hand_text_layers=1,
+        summary_loss=0.5,
+        latent_dim=32,
+        num_layers=1,
+        num_heads=2,
+        ff_dim=64,
+        dropout=0.0,
+    )
+    return HandDenoiser(config)
+
+
+def _batch(frames: int = 6) -> FeatureBatch:
+    hands = torch.randn(3, frames, 30, 9)
+    padding = torch.zeros(3, frames, dtype=torch.bool)
+    padding[1, 4:] = True  # the second window has 4 real frames
+    return FeatureBatch(
+        body=torch.zeros(3, frames, 22, 9),
+        hands_global=hands.clone(),
+        hands_local=hands,
+        padding=padding,
+        text_index=torch.arange(3),
+    )
+
+
+def test_summary_loss_is_the_l1_to_each_windows_mean_hands_over_real_frames():
+    denoiser = _denoiser()
+    with torch.no_grad():  # a constant prediction: the head's bias
+        denoiser.summary_head.weight.zero_()
+        denoiser.summary_head.bias.copy_(torch.linspace(-1, 1, 15 * 9))
+    batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
+    drop = torch.tensor([False, False, True])  # a dropped text does not count
+    prediction = torch.linspace(-1, 1, 15 * 9).reshape(15, 9)
+    expected = []
+    for row, frames in ((0, 6), (1, 4)):
+        mean = batch.hands_local[row, :frames].mean(0)  # (30, 9)
+        expected.append((torch.cat((prediction, prediction)) - mean).abs().mean())
+    loss = summary_l1(denoiser, batch, text, drop)
+    torch.testing.assert_close(loss, torch.stack(expected).mean(), atol=1e-6, rtol=1e-6)
+    # Nothing to score when every text is dropped.
+    assert summary_l1(denoiser, batch, text, torch.ones(3, dtype=torch.bool)) == 0
+
+
+def test_summary_loss_trains_the_hand_reader_and_reads_each_hand_from_its_code():
+    denoiser = _denoiser().train()
+    batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
+    summary_l1(denoiser, batch, text, torch.zeros(3, dtype=torch.bool)).backward()
+    assert all(
+        p.grad is not None and p.grad.abs().sum() > 0
+        for p in denoiser.hand_reader.parameters()
+        if p.dim() > 1
+    )
+    assert denoiser.transformer.layers[0].linear1.weight.grad is None  # the frames are not involved
+    # Equal hand identities give equal codes, so both hands get the same summary.
+    with torch.no_grad():
+        denoiser.hand_embedding[1] = denoiser.hand_embedding[0]
+        summary = denoiser.eval().summarize(text)
+    torch.testing.assert_close(summary[:, :15], summary[:, 15:])
+
+
+def test_summary_loss_needs_the_hand_reader():
+    with pytest.raises(
+        ValueError, match="summary_loss must be 0, or positive with hand_text_layers"
+    ):
+        DenoiserConfig(text_dim=16, text_tokens=12, hand_tokens=True, summary_loss=1.0)
+    torch.manual_seed(0)
+    plain = HandDenoiser(DenoiserConfig(text_dim=16, text_tokens=12, latent_dim=32, num_heads=2))
+    with pytest.raises(ValueError, match="no summary head"):
+        plain.summarize(plain.encode_text(ENCODER, TEXTS))
