@@ -1,6 +1,7 @@
 """Tiny end-to-end training runs on CPU: resume determinism, loss decrease, run folder contents."""
 
 import json
+from pathlib import Path
 
 import pytest
 import torch
@@ -205,3 +206,14 @@ def test_two_processes_match_one_process_with_the_same_global_batch(tmp_path):
             torch.testing.assert_close(
                 actual[network][key], expected[network][key], atol=1e-5, rtol=1e-4
             )
+
+
+@pytest.mark.parametrize(
+    "path",
+    sorted((Path(__file__).parents[2] / "configs" / "both2hands").rglob("*.yaml")),
+    ids=lambda path: path.name,
+)
+def test_every_shipped_recipe_loads(path):
+    # A recipe with an unknown key or an invalid value fails here, not minutes into a run.
+    config = load_train_config(path)
+    assert config.total_steps > 0
