@@ -40,6 +40,18 @@ from both2hands.text.base import token_padding_mask
 __all__ = ["DenoiserConfig", "HandDenoiser"]
 
 
+def _check_dependent(name: str, value: float, needs: dict[str, int | bool]) -> None:
+    """Refuse a negative option ``name``, or a positive one while a field it ``needs`` is unset."""
+    if value < 0 or (value and not all(needs.values())):
+        wanted = " and ".join(
+            key if isinstance(v, bool) else f"{key} > 0" for key, v in needs.items()
+        )
+        got = ", ".join(f"{key}={v}" for key, v in needs.items())
+        raise ValueError(
+            f"{name} must be 0, or positive with {wanted}, got {name}={value} with {got}."
+        )
+
+
 @dataclass(frozen=True)
 class DenoiserConfig:
     """Sizes of a hand denoiser (paper: 4 layers, width 512, 4 heads)."""
@@ -79,29 +91,16 @@ class DenoiserConfig:
             raise ValueError(
                 f"latent_dim {self.latent_dim} is not divisible by num_heads {self.num_heads}."
             )
-        if self.text_tokens < 0 or (self.text_tokens and not self.text_dim):
-            raise ValueError(
-                f"text_tokens must be 0, or positive for a text denoiser (text_dim > 0), got "
-                f"text_tokens={self.text_tokens} with text_dim={self.text_dim}."
-            )
-        if self.text_layers < 0 or (self.text_layers and not self.text_tokens):
-            raise ValueError(
-                f"text_layers must be 0, or positive with text_tokens > 0, got "
-                f"text_layers={self.text_layers} with text_tokens={self.text_tokens}."
-            )
-        if self.hand_text_layers < 0 or (
-            self.hand_text_layers and not (self.hand_tokens and self.text_tokens)
-        ):
-            raise ValueError(
-                f"hand_text_layers must be 0, or positive with hand_tokens and text_tokens > 0, "
-                f"got hand_text_layers={self.hand_text_layers} with hand_tokens="
-                f"{self.hand_tokens}, text_tokens={self.text_tokens}."
-            )
-        if self.summary_loss < 0 or (self.summary_loss and not self.hand_text_layers):
-            raise ValueError(
-                f"summary_loss must be 0, or positive with hand_text_layers > 0, got "
-                f"summary_loss={self.summary_loss} with hand_text_layers={self.hand_text_layers}."
-            )
+        _check_dependent("text_tokens", self.text_tokens, {"text_dim": self.text_dim})
+        _check_dependent("text_layers", self.text_layers, {"text_tokens": self.text_tokens})
+        _check_dependent(
+            "hand_text_layers",
+            self.hand_text_layers,
+            {"hand_tokens": self.hand_tokens, "text_tokens": self.text_tokens},
+        )
+        _check_dependent(
+            "summary_loss", self.summary_loss, {"hand_text_layers": self.hand_text_layers}
+        )
         if self.frames_per_token < 1:
             raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
         if self.hand_tokens and self.hand_joints % 2:
