@@ -1,6 +1,7 @@
 # Candidate for the next shipped model (docs/results.md, session 9: run T): the default recipe
 # (M6) with dropout 0 in both denoisers, the per-hand text reader (hand_text_layers: 2) and its
-# summary loss (summary_loss: 1.0). Its text branch: gate 0.941 / 0.890, 5 of 6 novel prompts.
+# summary loss (summary_loss: 1.0). Gate (blended): 0.941 / 0.909 (seed 1: 0.941 / 0.916), 5 of 6
+# novel prompts; its text branch alone 0.941 / 0.890.
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_loss: 1.0, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
