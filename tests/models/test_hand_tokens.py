@@ -117,8 +117,8 @@ def test_bad_patch_settings_are_clear_errors(small_denoiser):
 def test_the_hand_reader_gives_each_hand_what_the_words_say_of_it(small_denoiser):
     # The reader's two codes (one per hand identity) are added to every token of their hand:
     # swapping the right hand's codes of two texts changes the right hand's prediction at every
-    # frame (the left hand's too, through self-attention). Training mode (dropout 0) runs torch's decoder, whose
-    # output a hook can replace; no text is dropped.
+    # frame (the left hand's too, through self-attention). Training mode (dropout 0) runs
+    # torch's decoder, whose output a hook can replace; no text is dropped.
     denoiser = small_denoiser(**_config(), hand_text_layers=1).train()
     text = denoiser.encode_text(ENCODER, TEXTS)
     noisy, steps = torch.randn(2, 12, 30, 9), torch.tensor([10, 600])

@@ -3,10 +3,11 @@
 import pytest
 import torch
 
+from both2hands.diffusion import DiffusionConfig, MotionDiffusion
 from both2hands.models import DenoiserConfig, HandDenoiser
 from both2hands.text import TinyClipTextEncoder
 from both2hands.training.data import FeatureBatch
-from both2hands.training.objectives import summary_l1
+from both2hands.training.objectives import NoiseDraw, Stage1Objective, summary_l1
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
@@ -87,3 +88,23 @@ def test_summary_loss_needs_the_hand_reader():
     plain = HandDenoiser(DenoiserConfig(text_dim=16, text_tokens=12, latent_dim=32, num_heads=2))
     with pytest.raises(ValueError, match="no summary head"):
         plain.summarize(plain.encode_text(ENCODER, TEXTS))
+
+
+def test_stage1_loss_adds_the_weighted_summary_loss():
+    text_denoiser = _denoiser().train()
+    body_denoiser = HandDenoiser(
+        DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
+    )
+    diffusion = MotionDiffusion(DiffusionConfig())
+    batch, text = _batch(), text_denoiser.encode_text(ENCODER, TEXTS)
+    draw = NoiseDraw.draw(batch, diffusion, 0.0, torch.Generator().manual_seed(0))
+    torch.manual_seed(1)
+    losses = Stage1Objective(body_denoiser, text_denoiser, diffusion)(batch, text, draw)
+    torch.testing.assert_close(
+        losses["loss_summary"], summary_l1(text_denoiser, batch, text, draw.drop_text)
+    )
+    torch.testing.assert_close(
+        losses["loss"],
+        losses["loss_body"] + losses["loss_text"] + 0.5 * losses["loss_summary"],
+    )
+    assert losses["loss_text"] > 0 and losses["loss_summary"] > 0

@@ -213,7 +213,7 @@ def test_two_processes_match_one_process_with_the_same_global_batch(tmp_path):
     sorted((Path(__file__).parents[2] / "configs" / "both2hands").rglob("*.yaml")),
     ids=lambda path: path.name,
 )
-def test_every_shipped_recipe_loads(path):
+def test_every_recipe_under_configs_loads(path):
     # A recipe with an unknown key or an invalid value fails here, not minutes into a run.
     config = load_train_config(path)
     assert config.total_steps > 0
