@@ -49,8 +49,6 @@ def _resolve_device(name: str) -> str:
 
 
 def _check_generate_args(args: argparse.Namespace) -> None:
-    from both2hands.render import SUFFIXES
-
     if args.text is None and args.body is None:
         raise CommandError("give --text, --body or both.")
     if args.text is not None and not args.text.strip():
@@ -59,10 +57,13 @@ def _check_generate_args(args: argparse.Namespace) -> None:
         raise CommandError(
             f"--out {args.out}: the output is an AMASS .npz file; use a name ending in .npz."
         )
-    if args.render is not None and args.render.suffix not in SUFFIXES:
-        raise CommandError(
-            f"--render {args.render}: unknown suffix; expected one of {', '.join(SUFFIXES)}."
-        )
+    if args.render is not None:
+        from both2hands.render import SUFFIXES  # matplotlib only when a preview is asked for
+
+        if args.render.suffix not in SUFFIXES:
+            raise CommandError(
+                f"--render {args.render}: unknown suffix; expected one of {', '.join(SUFFIXES)}."
+            )
     if args.bvh is not None and args.bvh.suffix != ".bvh":
         raise CommandError(f"--bvh {args.bvh}: use a name ending in .bvh.")
     if args.num_samples < 1:

@@ -35,7 +35,7 @@ from safetensors.torch import load_file, save_file
 from tqdm.auto import tqdm
 
 from both2hands.checkpoint import save_model_folder
-from both2hands.config import config_to_dict
+from both2hands.config import ConfigError, config_to_dict, load_config_file
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
@@ -50,6 +50,48 @@ __all__ = ["train"]
 
 _EMA_FILES = ("ema_denoisers.safetensors", "ema_blender.safetensors")
 _PROGRESS_FILE = "progress.json"
+_FREE_ON_RESUME = ("output_dir", "log_every", "checkpoint_every", "stage2_steps")
+"""Recipe fields a resumed run may change; ``stage1_steps`` may change before stage 2 begins."""
+
+
+def _flatten(data: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def _check_resume_recipe(config: TrainConfig, output: Path) -> None:
+    """Refuse to resume a saved run with a recipe that differs from the one it was saved with.
+
+    Only ``_FREE_ON_RESUME`` may change, and ``stage1_steps`` while the saved step is within
+    stage 1 under both counts (a stage-1 run can be extended, or cut short to where it is).
+    """
+    saved_file, progress = output / "config.yaml", output / "state" / _PROGRESS_FILE
+    if not (saved_file.is_file() and progress.is_file()):
+        return
+    saved = load_config_file(TrainConfig, saved_file)
+    step = int(json.loads(progress.read_text())["step"])
+    old, new = _flatten(config_to_dict(saved)), _flatten(config_to_dict(config))
+    changed = [
+        key
+        for key in sorted(old.keys() | new.keys())
+        if old.get(key) != new.get(key) and key not in _FREE_ON_RESUME
+    ]
+    if changed == ["stage1_steps"] and step <= min(saved.stage1_steps, config.stage1_steps):
+        return
+    if changed:
+        details = "; ".join(
+            f"{key}: {old.get(key)!r} saved, {new.get(key)!r} now" for key in changed
+        )
+        raise ConfigError(
+            f"{output}/state was saved at step {step} with a different recipe ({details}). "
+            "Train into a new output directory (--output-dir), or start this one afresh "
+            "(--no-resume)."
+        )
 
 
 def _lr_schedule(
@@ -333,11 +375,14 @@ def train(
         config: the recipe; ``config.output_dir`` is the run folder.
         motions: clips to train on instead of loading ``config.data.source`` (each needs a
             ``texts["hand"]`` description).
-        resume: continue from ``output_dir/state`` when it exists.
+        resume: continue from ``output_dir/state`` when it exists; a recipe that differs from
+            the saved one raises ``ConfigError`` (only step counts and logging may change).
         show_progress: a progress bar with the loss and steps/s (main process only).
         stop_after: stop once this many steps are done in total (as if killed after the last
             checkpoint); used to test resuming.
     """
+    if resume:
+        _check_resume_recipe(config, Path(config.output_dir))
     run = _prepare_run(config, motions, show_progress)
     accelerator = run.accelerator
     stage1 = Stage1Objective(run.body_denoiser, run.text_denoiser, run.diffusion)

@@ -2,12 +2,14 @@
 # 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
 # text denoiser also attends to MiniLM's word tokens (text_tokens), training windows are drawn by
 # gesture rarity (balance_gestures), each hand is its own token per two frames in the text
-# denoiser (hand_tokens, frames_per_token), the blender corrects the text-branch hands instead of
-# decoding them anew (blender.residual) and trains on guided sampled branch outputs
-# (stage2_inputs, stage2_guidance); see docs/paper-vs-code.md.
+# denoiser (hand_tokens, frames_per_token), each hand reads the words through its own decoder
+# (hand_text_layers) trained with an auxiliary summary loss (summary_loss), both denoisers train
+# without dropout, the blender corrects the text-branch hands instead of decoding them anew
+# (blender.residual) and trains on guided sampled branch outputs (stage2_inputs,
+# stage2_guidance); see docs/paper-vs-code.md and docs/results.md.
 model:
-  body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
+  body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_loss: 1.0, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}

@@ -8,6 +8,7 @@ import torch
 from safetensors.torch import load_file
 
 from both2hands.checkpoint import ModelConfig, load_model_folder
+from both2hands.config import ConfigError
 from both2hands.models import BlenderConfig, DenoiserConfig
 from both2hands.motion.demo import demo_motion
 from both2hands.training import DataConfig, OptimConfig, TrainConfig, load_train_config, train
@@ -217,3 +218,23 @@ def test_every_recipe_under_configs_loads(path):
     # A recipe with an unknown key or an invalid value fails here, not minutes into a run.
     config = load_train_config(path)
     assert config.total_steps > 0
+
+
+def test_resume_refuses_a_changed_recipe_and_allows_longer_steps(tmp_path, clips):
+    run = tmp_path / "run"
+    train(tiny_config(run), motions=clips, show_progress=False, stop_after=3)  # inside stage 1
+    changed = tiny_config(run, optim=OptimConfig(batch_size=4, lr=1e-3))
+    with pytest.raises(ConfigError, match=r"optim\.lr: 0\.0001 saved, 0\.001 now.*--no-resume"):
+        train(changed, motions=clips, show_progress=False)
+    # The refusal leaves the run folder as it was: the saved recipe and state are untouched.
+    assert load_train_config(run / "config.yaml") == tiny_config(run)
+    # Longer stages and other logging are a resume, not a new recipe.
+    longer = tiny_config(run, stage1=8, stage2=5, log_every=1)
+    train(longer, motions=clips, show_progress=False)
+    assert json.loads((run / "state" / "progress.json").read_text()) == {"step": 13}
+    # Once stage 2 has begun, the stage-1 length is part of the recipe.
+    with pytest.raises(ConfigError, match=r"stage1_steps: 8 saved, 9 now"):
+        train(tiny_config(run, stage1=9, stage2=5), motions=clips, show_progress=False)
+    # --no-resume starts afresh whatever was saved.
+    train(changed, motions=clips, show_progress=False, resume=False, stop_after=2)
+    assert json.loads((run / "state" / "progress.json").read_text()) == {"step": 2}
