@@ -1,5 +1,8 @@
 """The command line: generate end to end with a tiny model, and one-line errors (exit 2)."""
 
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -129,3 +132,21 @@ def test_evaluate_with_missing_folders_is_one_line_exit_2(tmp_path, capsys):
     )
     error = capsys.readouterr().err
     assert code == 2 and error.count("\n") == 1 and "Traceback" not in error
+
+
+@pytest.mark.parametrize("render", [None, "preview.gif"])
+def test_generate_imports_matplotlib_only_for_a_preview(tmp_path, render):
+    # A fresh interpreter: another test may have imported matplotlib into this one. The run stops
+    # at the argument checks (--num-samples 0), after the --render check.
+    argv = ["generate", "--text", "a fist", "--out", str(tmp_path / "o.npz"), "--num-samples", "0"]
+    if render is not None:
+        argv += ["--render", str(tmp_path / render)]
+    script = (
+        "import sys\nfrom both2hands.cli import main\n"
+        f"assert main({argv!r}) == 2\n"
+        "print('matplotlib' in sys.modules)\n"
+    )
+    done = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, check=True
+    )
+    assert done.stdout.strip() == str(render is not None)
