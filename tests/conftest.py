@@ -1,8 +1,10 @@
-"""Shared test fixtures: paths to the real sample files in ../shared/fixtures (never copied here)."""
+"""Shared test fixtures: the real sample files (see scripts/get_test_data.py) and helpers."""
 
 from __future__ import annotations
 
 import importlib.util
+import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 from types import ModuleType
@@ -10,41 +12,60 @@ from types import ModuleType
 import pytest
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
-SHARED_FIXTURES = REPO_ROOT.parent / "shared" / "fixtures"
 
 
-def _fixture(relative: str) -> Path:
-    path = SHARED_FIXTURES / relative
-    if not path.is_file():
-        pytest.fail(
-            f"missing shared fixture {path}; the repository expects ../shared/fixtures beside it"
-        )
+def _load_script(name: str) -> ModuleType:
+    spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "scripts" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # dataclasses look their module up while the script runs
+    spec.loader.exec_module(module)
+    return module
+
+
+TEST_DATA = _load_script("get_test_data")
+
+
+def sample_file(name: str) -> Path:
+    """Return the path of the real sample file ``name`` (a key of ``TEST_DATA.TEST_FILES``).
+
+    The file comes from ../shared/fixtures or the download cache, checked by SHA-256. When it is
+    in neither, the test is skipped with how to get it; under CI (``CI=true``) it fails instead, so
+    CI can never pass by skipping. A wrong checksum always fails.
+    """
+    try:
+        path, where = TEST_DATA.locate(name)
+    except TEST_DATA.ChecksumError as error:
+        pytest.fail(str(error), pytrace=False)
+    if path is None:
+        if os.environ.get("CI", "").lower() in ("1", "true", "yes"):
+            pytest.fail(f"CI needs the sample file: {where}", pytrace=False)
+        pytest.skip(where)
     return path
+
+
+@pytest.fixture(scope="session")
+def test_data() -> ModuleType:
+    """Return scripts/get_test_data.py as a module, with ``sample_file`` of this conftest."""
+    TEST_DATA.sample_file = sample_file
+    return TEST_DATA
 
 
 @pytest.fixture(scope="session")
 def amass_sample_path() -> Path:
     """Return the path of the real AMASS SMPL+H sample (601 frames at 120 fps)."""
-    return _fixture("amass/amass_sample.npz")
+    return sample_file("amass_sample")
 
 
 @pytest.fixture(scope="session")
 def both57m_example_path() -> Path:
     """Return the path of the real 10-clip BOTH57M example pickle."""
-    return _fixture("both57m/ExampleDataset.p")
+    return sample_file("both57m_example")
 
 
 @pytest.fixture(scope="session")
 def load_script() -> Callable[[str], ModuleType]:
     """Return a loader of ``scripts/<name>.py`` as a module (the scripts are not a package)."""
-
-    def load(name: str) -> ModuleType:
-        spec = importlib.util.spec_from_file_location(name, REPO_ROOT / "scripts" / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-
-    return load
+    return _load_script
 
 
 def write_tiny_model(folder: Path, window: int = 40, seed: int = 0) -> Path:

@@ -10,20 +10,17 @@ import pytest
 
 from both2hands.motion import Motion
 
-# CI checks the repository out with ../shared beside it; the fixtures are never copied in.
-FIXTURES = Path(__file__).resolve().parents[2].parent / "shared" / "fixtures"
-
 
 @pytest.fixture(scope="session")
-def amass_path() -> Path:
+def amass_path(amass_sample_path: Path) -> Path:
     """Return the real AMASS sample: 601 frames at 120 fps with finger motion."""
-    return FIXTURES / "amass" / "amass_sample.npz"
+    return amass_sample_path
 
 
 @pytest.fixture(scope="session")
-def both57m_path() -> Path:
+def both57m_path(both57m_example_path: Path) -> Path:
     """Return the real 10-clip BOTH57M example pickle."""
-    return FIXTURES / "both57m" / "ExampleDataset.p"
+    return both57m_example_path
 
 
 @pytest.fixture

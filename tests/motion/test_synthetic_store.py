@@ -164,3 +164,47 @@ def test_cli_data_synth_writes_a_dataset(tmp_path: Path, capsys: pytest.CaptureF
     assert (
         cli.main(["data", "synth", "--out", str(tmp_path / "cli"), "--clips", "6", "--quiet"]) == 2
     )
+
+
+# SHA-256 of every file of an 80-clip dataset (20 clips in each split, default clip lengths,
+# seed 0) at generator 2.0.0. A change here means every copy of the benchmark changes: bump
+# GENERATOR_VERSION, regenerate docs/synthetic-data.md's statistics and update these together.
+PINNED_SHA256 = {
+    "manifest.json": "10fa9a713ee58dcf2d7baf5c401191ca5d7905e2b0811c9e689cf67568471cd6",
+    "test.json": "44d6fabb83ddb984efc679cd444918aaee7cff8b65cb0b4980a73e1a488b525b",
+    "test.npz": "8f9bebf4f0b87381e85cf1796d836e56aa866fdbee23ccf5e0c7cd25ca406db0",
+    "test_heldout_phrasing.json": "490de9fe7988ad6039d4dc3842a4e2b1bffda74c92bc26f23ff03d86e3eb13b3",
+    "test_heldout_phrasing.npz": "f33722a701e59abdc1cefcf647de39d51f8f8f6bae2e492675f0ecc58cb75bf1",
+    "train.json": "7ebc5d944876ef47e1a319018e25b3a497b35a4ae2578692e7d7eeb36ff47ace",
+    "train.npz": "465b74c3053b78e11a45a2ab8f4956fc00b19035b16c450a038c5c2c728dcf8b",
+    "val.json": "8f7018282dad208b3c43b601fb535054c0078761ca1bfa69d019bc48121cb5c2",
+    "val.npz": "96d5eb6ed3ad1a9d95407d9e9f5d1e39207f1030e8ffec7c07379d192e2779f5",
+}
+QUARTERS = SynthConfig(val_fraction=0.25, test_fraction=0.25, heldout_fraction=0.25)
+
+
+def test_pinned_bytes_of_a_small_benchmark(tmp_path: Path) -> None:
+    import hashlib
+
+    assert GENERATOR_VERSION == "2.0.0"
+    folder = write_dataset(tmp_path / "pinned", num_clips=80, seed=0, config=QUARTERS).parent
+    assert [read_manifest(folder)["splits"][s]["clips"] for s in SPLITS] == [20, 20, 20, 20]
+    digests = {name: hashlib.sha256(data).hexdigest() for name, data in _file_bytes(folder).items()}
+    assert digests == PINNED_SHA256
+
+
+def test_each_clip_has_its_own_stream(tmp_path: Path) -> None:
+    # The first clips of each split are the same whatever the dataset's size (a changed draw in one
+    # clip changes no other), and streams of other splits or seeds differ.
+    small = write_dataset(tmp_path / "small", num_clips=40, seed=0, config=QUARTERS).parent
+    large = write_dataset(tmp_path / "large", num_clips=80, seed=0, config=QUARTERS).parent
+    for split in SPLITS:
+        a, b = read_split(small, split), read_split(large, split)
+        texts = [r["texts"] for r in a.records]
+        assert texts == [r["texts"] for r in b.records[: len(texts)]]
+        frames = a.arrays["offsets"][-1]
+        np.testing.assert_array_equal(a.arrays["hand_pose"], b.arrays["hand_pose"][:frames])
+    spec = build_module.sample_split_clip(0, "train", 0, SMALL)
+    assert build_module.sample_split_clip(0, "train", 0, SMALL) == spec
+    assert build_module.sample_split_clip(0, "val", 0, SMALL) != spec
+    assert build_module.sample_split_clip(1, "train", 0, SMALL) != spec

@@ -26,7 +26,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from both2hands.geometry import JOINT_NAMES
-from both2hands.motion.synthetic.programs import ease
+from both2hands.motion.synthetic.programs import DECISION_DECIMALS, ease
 
 __all__ = [
     "ARM_PARAMETERS",
@@ -195,7 +195,11 @@ def _multiply(left: np.ndarray, right: np.ndarray) -> np.ndarray:
 
 def _axis_angle(quaternion: np.ndarray) -> np.ndarray:
     """Return rotation vectors ``(..., 3)`` (angle ≤ π) of unit quaternions ``(..., 4)``."""
-    quaternion = np.where(quaternion[..., 3:] < 0, -quaternion, quaternion)
+    # The sign is decided on a rounded value, so last-bit differences of platform math (which
+    # computed the quaternion) cannot flip a rotation near pi to its opposite rotation vector.
+    quaternion = np.where(
+        np.round(quaternion[..., 3:], DECISION_DECIMALS) < 0, -quaternion, quaternion
+    )
     vector, scalar = quaternion[..., :3], quaternion[..., 3:]
     sin_half = np.linalg.norm(vector, axis=-1, keepdims=True)
     angle = 2 * np.arctan2(sin_half, scalar)

@@ -24,10 +24,22 @@ from both2hands.motion.synthetic.store import (
 )
 from both2hands.motion.synthetic.text import ClipTexts, describe_clip
 
-__all__ = ["GENERATOR_VERSION", "HELDOUT_SPLIT", "SynthConfig", "split_sizes", "write_dataset"]
+__all__ = [
+    "GENERATOR_VERSION",
+    "HELDOUT_SPLIT",
+    "SynthConfig",
+    "clip_rng",
+    "sample_split_clip",
+    "split_sizes",
+    "write_dataset",
+]
 
-GENERATOR_VERSION = "1.0.0"
-"""Bumped whenever the same seed would give different data."""
+GENERATOR_VERSION = "2.0.0"
+"""Bumped whenever the same seed would give different data.
+
+2.0.0: every clip draws from its own random stream (``clip_rng``); labels and quaternion signs are
+decided on rounded values. 1.0.0 drew all clips from one stream.
+"""
 HELDOUT_SPLIT = "test_heldout_phrasing"
 
 
@@ -74,6 +86,27 @@ def split_sizes(num_clips: int, config: SynthConfig) -> dict[str, int]:
     return dict(zip(SPLITS, [num_clips - sum(held), *held], strict=True))
 
 
+def clip_rng(seed: int, split: str, index: int) -> np.random.Generator:
+    """Return the random stream of clip ``index`` (counted within ``split``) of dataset ``seed``.
+
+    Each clip has its own stream, spawned from ``(seed, split, index)`` by ``SeedSequence``, so a
+    changed draw in one clip changes no other clip, and the first clips of a split are the same
+    whatever the dataset's size.
+    """
+    sequence = np.random.SeedSequence(seed, spawn_key=(SPLITS.index(split), index))
+    return np.random.default_rng(sequence)
+
+
+def sample_split_clip(
+    seed: int, split: str, index: int, config: SynthConfig
+) -> tuple[ClipSpec, ClipTexts]:
+    """Return the spec and texts of clip ``index`` of ``split``, drawn from its own stream."""
+    rng = clip_rng(seed, split, index)
+    frames = int(rng.integers(config.min_frames, config.max_frames + 1))
+    spec = sample_clip(rng, frames, config.fps)
+    return spec, describe_clip(rng, spec, heldout=split == HELDOUT_SPLIT)
+
+
 def _record(index: int, spec: ClipSpec, texts: ClipTexts) -> dict:
     return {
         "index": index,
@@ -115,14 +148,12 @@ def _write_split(
 def _write_all(
     folder: Path, num_clips: int, seed: int, config: SynthConfig, show_progress: bool
 ) -> None:
-    rng = np.random.default_rng(seed)
-    lengths = rng.integers(config.min_frames, config.max_frames + 1, size=num_clips)
     splits = {}
     first = 0
     progress = tqdm(total=num_clips, desc="synthetic clips", unit="clip", disable=not show_progress)
     for split, size in split_sizes(num_clips, config).items():
-        specs = [sample_clip(rng, int(n), config.fps) for n in lengths[first : first + size]]
-        texts = [describe_clip(rng, spec, heldout=split == HELDOUT_SPLIT) for spec in specs]
+        drawn = [sample_split_clip(seed, split, k, config) for k in range(size)]
+        specs, texts = [d[0] for d in drawn], [d[1] for d in drawn]
         frames = _write_split(folder, split, first, specs, config)
         write_json(
             folder / f"{split}.json",

@@ -44,6 +44,7 @@ HAND_PROGRAMS = (
 )  # fmt: skip
 MAX_STYLE_PULL = 0.15  # largest per-finger blend of a clip's shapes towards its style anchor
 MAX_TREMOR = 0.06  # largest tremor blend towards the relaxed pose
+DECISION_DECIMALS = 9  # floats from platform math (cos, sin) are rounded before a discrete choice
 LABEL_TOLERANCE = 0.02  # a frame is labelled with a key pose when every weight is this close to it
 WIGGLE_DEPTH = 0.45  # wiggling fingers curl this far towards a fist
 TAP_DEPTH = 0.6  # a tapping index curls this far towards a fist
@@ -319,6 +320,10 @@ def _circle_thumb(frames: _Table, time: np.ndarray, coordinates: np.ndarray) -> 
 def _labels(
     key_a: np.ndarray, key_b: np.ndarray, weights: np.ndarray, thumb_blend: np.ndarray
 ) -> np.ndarray:
+    # Decided on rounded values: the weights come from cosines, whose last bits differ between
+    # platforms' math libraries, and a label must not.
+    thumb_blend = np.round(thumb_blend, DECISION_DECIMALS)
+    weights = np.round(weights, DECISION_DECIMALS)
     still = thumb_blend <= LABEL_TOLERANCE
     at_a = still & np.all(weights <= LABEL_TOLERANCE, axis=1)
     at_b = still & np.all(weights >= 1.0 - LABEL_TOLERANCE, axis=1)
