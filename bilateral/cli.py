@@ -116,7 +116,11 @@ def build_parser() -> argparse.ArgumentParser:
     predict.add_argument("--seed", type=int, default=0, help="sampling seed (default 0)")
     predict.set_defaults(handler=_cmd_predict)
 
-    evaluate = commands.add_parser("evaluate", help="L2, FHD, MPJRE and Diversity on a split")
+    evaluate = commands.add_parser(
+        "evaluate",
+        help="L2, FHD, MPJRE and Diversity on a split, with windowed FHD, per-frame Diversity "
+        "and motion over time",
+    )
     evaluate.add_argument("--checkpoint", help="model folder (default: the shipped model)")
     evaluate.add_argument("--data", required=True, help="synthetic dataset folder")
     evaluate.add_argument("--split", default="test", help="evaluated split (default test)")

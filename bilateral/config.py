@@ -201,5 +201,6 @@ class BilateralTrainConfig:
 
 
 def load_bilateral_train_config(path: str | Path) -> BilateralTrainConfig:
-    """Return the recipe in a YAML/JSON file; unknown keys raise naming the key and the file."""
+    """Return the recipe in a YAML/JSON file, with its ``base:`` chain merged in; unknown keys
+    raise naming the key and the file that holds it."""
     return load_config_file(BilateralTrainConfig, path)

@@ -17,7 +17,7 @@ from einops import rearrange
 
 from both2hands.geometry import NormalizationStats
 from both2hands.motion import Motion, resample
-from both2hands.motion.dataset import window_starts
+from both2hands.motion.windows import window_starts
 
 __all__ = [
     "BODY_DIM",

@@ -21,7 +21,7 @@ from bilateral.models import MLPAutoencoder, build_stage_one
 from bilateral.pss import PrototypicalSampler
 from both2hands.geometry import NUM_HAND_JOINTS
 from both2hands.motion import Motion, resample
-from both2hands.motion.dataset import window_starts
+from both2hands.motion.windows import overlap_add, window_starts
 
 __all__ = ["NETWORKS", "BilateralModel", "build_networks"]
 
@@ -40,23 +40,6 @@ def build_networks(config: BilateralConfig) -> dict[str, nn.Module]:
         "perceptual_autoencoder": MLPAutoencoder(HAND_DIM, stage.autoencoder_hidden, stage.dim),
         "sampler": PrototypicalSampler(config.pss, stage.dim, stage.memory_momentum),
     }
-
-
-def _blend_windows(windows: torch.Tensor, starts: list[int], frames: int) -> torch.Tensor:
-    """Return ``(samples, frames, dim)`` from windows ``(n, samples, window, dim)``.
-
-    Every window is weighted by a tent (highest at its centre, never zero), so overlapping
-    windows fade into each other and each frame is a normalised weighted mean.
-    """
-    length = windows.shape[2]
-    centre = (length - 1) / 2
-    tent = 1.0 + centre - (torch.arange(length, dtype=windows.dtype) - centre).abs()
-    total = windows.new_zeros(windows.shape[1], frames + length, windows.shape[3])
-    weight = windows.new_zeros(frames + length)
-    for window, start in zip(windows, starts, strict=True):
-        total[:, start : start + length] += window * tent[:, None]
-        weight[start : start + length] += tent
-    return total[:, :frames] / weight[:frames, None]
 
 
 @dataclass
@@ -109,7 +92,9 @@ class BilateralModel:
             )
             for first in range(0, len(starts), _WINDOWS_PER_BATCH)
         ]
-        hands = _blend_windows(torch.cat(parts), starts, body.shape[0])[:, :frames].double()
+        hands = overlap_add(torch.cat(parts), starts, body.shape[0], weights="tent")[
+            :, :frames
+        ].double()
         poses = hands.reshape(num_samples, frames, NUM_HAND_JOINTS, 3).numpy()
         if working is motion:
             return poses

@@ -47,6 +47,7 @@ __all__ = [
     "read_folder_document",
     "read_model_config",
     "save_model_folder",
+    "upgrade_model_config",
     "write_weights_folder",
 ]
 
@@ -66,6 +67,10 @@ def _body_denoiser_default() -> DenoiserConfig:
 
 def _text_denoiser_default() -> DenoiserConfig:
     return DenoiserConfig(text_dim=384)
+
+
+FRAMES = ("world", "canonical")
+"""The frames a model can see its windows in (``ModelConfig.frame``)."""
 
 
 @dataclass(frozen=True)
@@ -91,9 +96,15 @@ class ModelConfig:
     """The blender reads the text branch's hands projected onto the body (eq. 8, ``X_T``). False:
     it reads the text branch's local hands ``x_T`` as they are, the paper's "w/o hand projection"
     ablation (the text branch's own output is still projected, to place it on the body)."""
+    frame: str = "world"
+    """The frame the networks see each window in (``both2hands.geometry.frames``): ``"world"``,
+    the clip's own frame turned Y-up (models trained before canonical frames), or
+    ``"canonical"``: Y-up, the window's first pelvis at the origin, its heading along +z."""
 
     def __post_init__(self) -> None:
         check_guidance(self.guidance)
+        if self.frame not in FRAMES:
+            raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {self.frame!r}.")
         if not self.hand_projection and self.blender.residual == "text":
             raise ValueError(
                 "hand_projection: false with blender residual 'text' would add the local hands "
@@ -217,12 +228,33 @@ def read_folder_document(
     return document
 
 
+def upgrade_model_config(config: Any) -> Any:
+    """Return a folder's model config in today's field names.
+
+    Folders written while the summary loss's weight was a denoiser option hold
+    ``summary_loss: w`` in each denoiser's config; the model has the summary head when ``w > 0``
+    (the weight itself is a training option now, which sampling never reads).
+    """
+    if not isinstance(config, dict):
+        return config
+    upgraded = dict(config)
+    for name in ("body_denoiser", "text_denoiser"):
+        denoiser = upgraded.get(name)
+        if isinstance(denoiser, dict) and "summary_loss" in denoiser:
+            denoiser = dict(denoiser)
+            weight = denoiser.pop("summary_loss")
+            denoiser.setdefault("summary_head", bool(weight))
+            upgraded[name] = denoiser
+    return upgraded
+
+
 def read_model_config(path: str | Path) -> ModelConfig:
     """Return the ``ModelConfig`` of a model folder, checking its format name and version."""
     document = read_folder_document(path, FORMAT_NAME, FORMAT_VERSION)
     config_path = Path(path) / "config.json"
+    config = upgrade_model_config(document.get("config", {}))
     try:
-        return config_from_dict(ModelConfig, document.get("config", {}), source=str(config_path))
+        return config_from_dict(ModelConfig, config, source=str(config_path))
     except ConfigError as error:
         raise CheckpointError(str(error)) from error
 

@@ -95,6 +95,17 @@ def _cmd_generate(args: argparse.Namespace) -> None:
 
     _check_generate_args(args)
     clock = time.perf_counter()
+    body = None
+    if args.body is not None:
+        from both2hands.motion import load_motion
+
+        body = load_motion(args.body, up_axis=args.up_axis)
+        if args.verbose:
+            how = "detected" if args.up_axis == "auto" else "given"
+            print(
+                f"body {body.source}: {body.num_frames} frames at {body.fps:g} fps, "
+                f"{body.up_axis.upper()}-up ({how})"
+            )
     pipe = Both2HandsPipeline.from_pretrained(
         args.checkpoint,
         device=_resolve_device(args.device),
@@ -106,7 +117,7 @@ def _cmd_generate(args: argparse.Namespace) -> None:
     load_seconds = time.perf_counter() - clock
     result = pipe(
         text=args.text,
-        body=args.body,
+        body=body,
         num_samples=args.num_samples,
         seed=args.seed,
         sampler=args.sampler,
@@ -139,11 +150,42 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         )
 
 
+def _cmd_gate(args: argparse.Namespace) -> None:
+    import json
+
+    from both2hands import Both2HandsPipeline
+    from both2hands.evaluation.gate import GATE_SPLITS, format_gate, run_gate
+
+    pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
+    report = run_gate(
+        pipe,
+        args.data,
+        splits=GATE_SPLITS if args.split is None else (args.split,),
+        max_clips=150 if args.max_clips is None else args.max_clips,
+        novel_body=args.gate_body,
+        sampler=args.sampler or "dpm",
+        num_steps=args.num_steps,
+        guidance=args.guidance,
+        precision=args.precision,
+    )
+    print(format_gate(report))
+    if args.out is not None:
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(report.to_dict(), indent=2) + "\n")
+
+
 def _cmd_evaluate(args: argparse.Namespace) -> None:
+    if args.gate:
+        return _cmd_gate(args)
     from both2hands.evaluation.protocol import ProtocolConfig, run_protocol
 
+    if args.checkpoint is None:
+        from both2hands.pipeline import DEFAULT_MODEL_PATH
+
+        args.checkpoint = DEFAULT_MODEL_PATH
+
     config = ProtocolConfig(
-        split=args.split,
+        split=args.split or "test",
         max_clips=args.max_clips,
         num_steps=args.num_steps,
         guidance=args.guidance,
@@ -182,6 +224,7 @@ def _cmd_train(args: argparse.Namespace) -> None:
         resume=not args.no_resume,
         show_progress=not args.quiet,
         stop_after=args.stop_after,
+        init_from=args.init_from,
     )
     print(f"model folder: {model}")
 
@@ -231,6 +274,13 @@ def build_parser() -> argparse.ArgumentParser:
     generate.add_argument("--text", default=None, help='what the hands do, e.g. "make a fist"')
     generate.add_argument(
         "--body", default=None, help="AMASS SMPL+H .npz, or FILE.p#INDEX / DATASET_FOLDER#INDEX"
+    )
+    generate.add_argument(
+        "--up-axis",
+        choices=("auto", "y", "z"),
+        default="auto",
+        help="the body file's up axis (default auto: read from the body; AMASS files are "
+        "usually Z-up); the output keeps the file's own frame",
     )
     generate.add_argument(
         "--out", required=True, type=Path, help="output .npz (K samples: NAME_000.npz, ...)"
@@ -344,20 +394,49 @@ def build_parser() -> argparse.ArgumentParser:
         help="stop (resumably, with the state saved) once this many steps are done in total, "
         "e.g. the stage-1 steps to branch off stage-2 variants",
     )
+    train.add_argument(
+        "--init-from",
+        type=Path,
+        default=None,
+        metavar="RUN",
+        help="start stage 2 from the stage-1 state of the run folder RUN (saved with --stop-after "
+        "its stage-1 steps); the recipe's stage-1 settings must equal RUN's, only the blender, "
+        "its loss, the stage-2 settings, sampling defaults, output and logging may differ. "
+        "A run folder that holds a saved state resumes instead",
+    )
     train.add_argument("--quiet", action="store_true", help="no progress bar")
     train.set_defaults(handler=_cmd_train)
 
     evaluate = commands.add_parser(
         "evaluate", help="run the evaluation protocol (R-precision, FID, ..., gesture accuracy)"
     )
-    evaluate.add_argument("--checkpoint", type=Path, required=True, help="model folder to evaluate")
+    evaluate.add_argument(
+        "--checkpoint", type=Path, default=None, help="model folder (default: the shipped model)"
+    )
     evaluate.add_argument("--data", type=Path, required=True, help="synthetic dataset folder")
     evaluate.add_argument(
         "--evaluator", type=Path, default=None, help="evaluator folder (default: the shipped one)"
     )
-    evaluate.add_argument("--split", default="test", help="split to evaluate (default test)")
     evaluate.add_argument(
-        "--max-clips", type=int, default=None, help="evaluate only the first N clips"
+        "--split", default=None, help="split to evaluate (default test; the gate: both test splits)"
+    )
+    evaluate.add_argument(
+        "--max-clips",
+        type=int,
+        default=None,
+        help="evaluate only the first N clips (the gate: 150 of each split)",
+    )
+    evaluate.add_argument(
+        "--gate",
+        action="store_true",
+        help="run the gesture gate instead of the protocol: is each requested hand shape made? "
+        "(synthetic benchmark only; see docs/evaluation.md)",
+    )
+    evaluate.add_argument(
+        "--gate-body",
+        type=Path,
+        default=None,
+        help="body the gate's novel prompts are generated on (default examples/body.npz)",
     )
     evaluate.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default=None)
     evaluate.add_argument(

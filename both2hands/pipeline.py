@@ -25,16 +25,9 @@ import torch
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
 from both2hands.config import check_guidance, check_precision
 from both2hands.diffusion import MotionDiffusion
-from both2hands.geometry import (
-    HAND_JOINTS,
-    PARENTS,
-    inverse_kinematics,
-    matrix_to_axis_angle,
-    rot6d_to_matrix,
-)
+from both2hands.generation import HandRequest, SamplingSettings, generate_hands
+from both2hands.geometry import hand_pose_from_global
 from both2hands.motion import Motion, load_motion, resample
-from both2hands.projection import blender_text_input, project_normalized
-from both2hands.sampling import BranchSamples, blend, sample_branches
 
 if TYPE_CHECKING:
     from both2hands.branches import BodyBranch
@@ -42,23 +35,8 @@ if TYPE_CHECKING:
 __all__ = ["DEFAULT_MODEL_PATH", "Both2HandsPipeline", "GenerationResult"]
 
 DEFAULT_MODEL_PATH = Path(__file__).resolve().parent / "assets" / "default_model"
-_OVERLAP = 30
-"""Frames shared by consecutive windows, cross-faded linearly (1 s at 30 fps), at most a quarter
-of the window."""
 _WINDOWS_PER_CHUNK = 32
-"""Windows sampled in one batch; bounds memory for inputs of any length."""
-
-
-@dataclass(frozen=True)
-class _Settings:
-    """How one call samples: the arguments of ``Both2HandsPipeline.__call__`` of that name."""
-
-    sampler: str
-    num_steps: int | None
-    guidance: float
-    blend_passes: int
-    show_progress: bool
-    precision: str
+"""Windows (of each sample) sampled in one batch; bounds memory for inputs of any length."""
 
 
 @dataclass(frozen=True)
@@ -115,41 +93,6 @@ def neutral_body(num_frames: int, fps: float = 30.0) -> Motion:
         fps=fps,
         source="<neutral body>",
     )
-
-
-def _window_starts(num_frames: int, window: int, overlap: int) -> list[int]:
-    if num_frames <= window:
-        return [0]
-    stride = window - overlap
-    starts = list(range(0, num_frames - window + 1, stride))
-    if starts[-1] != num_frames - window:
-        starts.append(num_frames - window)
-    return starts
-
-
-def _crossfade(
-    windows: torch.Tensor, starts: list[int], num_frames: int, window: int
-) -> torch.Tensor:
-    """Return ``(samples, frames, ...)`` from overlapping ``windows`` ``(n, samples, window, ...)``.
-
-    Each window's weight ramps linearly up over the frames it shares with its predecessor and
-    down over those it shares with its successor, so weights sum to one everywhere.
-    """
-    length = min(window, num_frames)
-    total = torch.zeros(windows.shape[1], num_frames, *windows.shape[3:], dtype=windows.dtype)
-    weight_sum = torch.zeros(num_frames, dtype=windows.dtype)
-    for index, start in enumerate(starts):
-        weights = torch.ones(length, dtype=windows.dtype)
-        if index > 0:
-            shared = starts[index - 1] + length - start
-            weights[:shared] = torch.linspace(0, 1, shared + 2, dtype=windows.dtype)[1:-1]
-        if index + 1 < len(starts):
-            shared = start + length - starts[index + 1]
-            weights[length - shared :] = torch.linspace(1, 0, shared + 2, dtype=windows.dtype)[1:-1]
-        view = (slice(None), *([None] * (windows.dim() - 3)))
-        total[:, start : start + length] += windows[index, :, :length] * weights[view]
-        weight_sum[start : start + length] += weights
-    return total / weight_sum[(slice(None), *([None] * (windows.dim() - 3)))]
 
 
 class Both2HandsPipeline:
@@ -233,9 +176,8 @@ class Both2HandsPipeline:
         return load_motion(body)
 
     def _body_features(self, motion: Motion) -> torch.Tensor:
-        """Return normalised ``C_B`` ``(frames, 22, 9)`` at the model's frame rate."""
-        body = motion.features(self.model.skeleton).body_global
-        return self.model.stats["body"].normalize(body).to(self.device)
+        """Return the physical ``C_B`` ``(frames, 22, 9)`` of ``motion``, in its own frame."""
+        return motion.features(self.model.skeleton).body_global
 
     def __call__(
         self,
@@ -249,10 +191,14 @@ class Both2HandsPipeline:
         blend_passes: int = 3,
         num_frames: int | None = None,
         show_progress: bool = False,
-        body_branch: str | BodyBranch = "diffusion",
+        body_branch: str | BodyBranch | None = "diffusion",
         precision: str = "float32",
     ) -> GenerationResult | list[GenerationResult]:
         """Return generated hands for a text and/or a body (lists give a list of results).
+
+        The requests of a list are sampled in shared batches (``both2hands.generation``); each
+        gets the hands it would get alone, up to float rounding (for ``ddpm``, whose every step
+        draws noise, only a single request is reproducible that way).
 
         Args:
             text: an instruction such as ``"make a fist"``, or None for body-only generation.
@@ -266,7 +212,8 @@ class Both2HandsPipeline:
                 None: the model's ``config.guidance`` (the shipped model: 2.5).
             blend_passes: blending passes (paper: 3).
             body_branch: ``"diffusion"`` (the model's body-to-hand denoiser, the paper), the
-                name of an installed body-branch plug-in (``"bilateral"``), or a ``BodyBranch``.
+                name of an installed body-branch plug-in (``"bilateral"``), a ``BodyBranch``, or
+                None: no body branch, the text branch alone projected onto the body.
             precision: ``"float32"``, or ``"bfloat16"``: the denoisers under autocast, faster on
                 CPUs with bfloat16 instructions and on GPUs, with slightly different results
                 (measured in docs/results.md).
@@ -274,6 +221,8 @@ class Both2HandsPipeline:
         check_precision(precision)
         if isinstance(body_branch, str) and body_branch != "diffusion":
             body_branch = self.body_branch(body_branch)
+        if body_branch is None and text is None:
+            raise ValueError("body_branch=None generates from the text alone: give a text.")
         if guidance is None:
             guidance = self.model.config.guidance
         else:
@@ -291,87 +240,112 @@ class Both2HandsPipeline:
                 )
         if num_samples < 1:
             raise ValueError(f"num_samples must be at least 1, got {num_samples}.")
-        results = [
-            self._generate(
-                t,
-                self._body_motion(b, num_frames),
-                b is not None,
-                num_samples,
-                seed,
-                _Settings(sampler, num_steps, guidance, blend_passes, show_progress, precision),
-                None if isinstance(body_branch, str) else body_branch,
-            )
-            for t, b in zip(texts, bodies, strict=True)
-        ]
+        settings = SamplingSettings(
+            sampler, num_steps, guidance, blend_passes, precision, show_progress
+        )
+        motions = [self._body_motion(b, num_frames) for b in bodies]
+        results = self._generate(
+            texts,
+            motions,
+            [b is not None for b in bodies],
+            num_samples,
+            seed,
+            settings,
+            body_branch,
+        )
         single = (text is None or isinstance(text, str)) and (
             body is None or isinstance(body, Motion | str | Path)
         )
         return results[0] if single else results
 
-    def _generate(
+    def _request(
         self,
         text: str | None,
         motion: Motion,
         has_body: bool,
         num_samples: int,
         seed: int,
-        settings: _Settings,
-        body_branch: BodyBranch | None = None,
-    ) -> GenerationResult:
+        body_branch: str | BodyBranch | None,
+    ) -> tuple[HandRequest, Motion]:
+        """Return a request of the generation core and the motion at the model's frame rate."""
         if text is None and not has_body:
             raise ValueError("Give a text, a body motion or both.")
         if motion.num_frames < 2:
             raise ValueError(
                 f"{motion.source}: the body motion has {motion.num_frames} frame(s); at least 2 are needed."
             )
-        config = self.model.config
-        timings: dict[str, float] = {}
-        clock = time.perf_counter()
-        text_embedding = None
+        fps = self.model.config.fps
+        at_model_rate = motion if motion.fps == fps else resample(motion, fps)
+        embedding = None
         if text is not None:
             text_denoiser = self.model.networks["text_denoiser"]
-            text_embedding = text_denoiser.encode_text(self.text_encoder, [text]).to(self.device)
+            embedding = text_denoiser.encode_text(self.text_encoder, [text]).to(self.device)
+        plugin = None
+        if has_body and body_branch not in ("diffusion", None):
+            plugin = self._branch_hands(body_branch, at_model_rate, num_samples, seed)
+        request = HandRequest(
+            body=self._body_features(at_model_rate),
+            text=embedding,
+            body_denoiser=has_body and body_branch == "diffusion",
+            branch_hands=plugin,
+            up_axis=motion.up_axis,
+        )
+        return request, at_model_rate
+
+    def _generate(
+        self,
+        texts: Sequence[str | None],
+        motions: Sequence[Motion],
+        has_body: Sequence[bool],
+        num_samples: int,
+        seed: int,
+        settings: SamplingSettings,
+        body_branch: str | BodyBranch | None = "diffusion",
+    ) -> list[GenerationResult]:
+        """Return one result per (text, motion) pair, all sampled in shared batches."""
+        timings: dict[str, float] = {}
+        clock = time.perf_counter()
+        prepared = [
+            self._request(t, m, b, num_samples, seed, body_branch)
+            for t, m, b in zip(texts, motions, has_body, strict=True)
+        ]
         timings["encode"] = time.perf_counter() - clock
 
         clock = time.perf_counter()
-        at_model_rate = motion if motion.fps == config.fps else resample(motion, config.fps)
-        body = self._body_features(at_model_rate)
-        frames = body.shape[0]
-        starts = _window_starts(frames, config.window, min(_OVERLAP, config.window // 4))
-        length = min(config.window, frames)
-        windows = torch.stack(
-            [body[start : start + length] for start in starts]
-        )  # (n, length, 22, 9)
-        generator = torch.Generator().manual_seed(seed)
-        branch_windows = None
-        if has_body and body_branch is not None:
-            branch_hands = self._branch_hands(body_branch, at_model_rate, num_samples, seed)
-            branch_windows = torch.stack(  # (n, samples, length, 30, 9)
-                [branch_hands[:, start : start + length] for start in starts]
-            )
-        chunks = []
-        for first in range(0, len(starts), _WINDOWS_PER_CHUNK):
-            chunk = windows[first : first + _WINDOWS_PER_CHUNK]
-            chunks.append(
-                self._sample_windows(
-                    chunk,
-                    text_embedding,
-                    has_body,
-                    num_samples,
-                    settings,
-                    generator,
-                    None
-                    if branch_windows is None
-                    else branch_windows[first : first + _WINDOWS_PER_CHUNK].flatten(0, 1),
-                )
-            )
-        hands = torch.cat(chunks)  # (n, samples, length, 30, 9), physical units
-        hands = _crossfade(hands.cpu(), starts, frames, config.window)
+        rows = generate_hands(
+            self.model,
+            [request for request, _ in prepared],
+            num_samples,
+            settings,
+            seed=seed,
+            noise="request",
+            batch_size=_WINDOWS_PER_CHUNK * num_samples,
+        )
         timings["sample"] = time.perf_counter() - clock
 
         clock = time.perf_counter()
-        body_physical = self.model.stats["body"].denormalize(body.cpu())
-        hand_pose = self._to_axis_angle(hands, body_physical)  # (samples, frames, 30, 3)
+        outputs = [
+            self._outputs(motion, at_model_rate, request, hands.output)
+            for motion, (request, at_model_rate), hands in zip(motions, prepared, rows, strict=True)
+        ]
+        timings["convert"] = time.perf_counter() - clock
+        return [
+            GenerationResult(
+                hand_pose=np.stack([m.hand_pose.reshape(m.num_frames, 90) for m in generated]),
+                hands_global=torch.stack(
+                    [m.features(self.model.skeleton).hands_global for m in generated]
+                ),
+                motions=generated,
+                timings=dict(timings),
+            )
+            for generated in outputs
+        ]
+
+    def _outputs(
+        self, motion: Motion, at_model_rate: Motion, request: HandRequest, hands: torch.Tensor
+    ) -> list[Motion]:
+        """Return the input ``motion`` with each sample's hands, at its own rate and length."""
+        hand_pose = hand_pose_from_global(hands, request.body).float()  # (samples, frames, 30, 3)
         outputs = []
         for sample in hand_pose.numpy().astype(np.float64):
             generated = at_model_rate.with_hands(sample)
@@ -383,80 +357,12 @@ class Both2HandsPipeline:
                     motion, hand_pose=generated.hand_pose, source=f"{motion.source} (generated)"
                 )
             )
-        hands_global = torch.stack([m.features(self.model.skeleton).hands_global for m in outputs])
-        timings["convert"] = time.perf_counter() - clock
-        return GenerationResult(
-            hand_pose=np.stack([m.hand_pose.reshape(m.num_frames, 90) for m in outputs]),
-            hands_global=hands_global,
-            motions=outputs,
-            timings=timings,
-        )
-
-    def _sample_windows(
-        self,
-        body: torch.Tensor,
-        text: torch.Tensor | None,
-        has_body: bool,
-        num_samples: int,
-        settings: _Settings,
-        generator: torch.Generator,
-        branch_hands: torch.Tensor | None = None,
-    ) -> torch.Tensor:
-        """Return physical global hands ``(windows, samples, frames, 30, 9)`` for body windows.
-
-        ``branch_hands`` ``(windows * samples, frames, 30, 9)``, normalised, are a plug-in body
-        branch's hands, used instead of sampling the body denoiser.
-        """
-        count, frames = body.shape[:2]
-        batch = count * num_samples
-        body = body.repeat_interleave(num_samples, dim=0)
-        networks, stats = self.model.networks, self.model.stats
-        texts = None if text is None else text.expand(batch, *text.shape[1:])
-        use_denoiser = has_body and branch_hands is None
-        if use_denoiser or text is not None:
-            samples = sample_branches(
-                self.diffusion,
-                (batch, frames, 30, 9),
-                body_denoiser=networks["body_denoiser"] if use_denoiser else None,
-                body=body,
-                text_denoiser=networks["text_denoiser"] if text is not None else None,
-                text=texts,
-                sampler=settings.sampler,
-                num_steps=settings.num_steps,
-                guidance=settings.guidance,
-                clamp=self.model.config.clamp,
-                generator=generator,
-                show_progress=settings.show_progress,
-                precision=settings.precision,
-            )
-        else:
-            samples = BranchSamples(hands_body=None, hands_local=None)
-        if branch_hands is not None:
-            samples = replace(samples, hands_body=branch_hands.to(self.device))
-        with torch.inference_mode():
-            if samples.hands_local is not None:
-                projected = project_normalized(
-                    samples.hands_local, body, stats, self.model.skeleton
-                )
-            if samples.hands_body is not None and samples.hands_local is not None:
-                text_input = blender_text_input(
-                    samples.hands_local, projected, self.model.config.hand_projection
-                )
-                hands = blend(
-                    networks["blender"],
-                    samples.hands_body,
-                    text_input,
-                    passes=settings.blend_passes,
-                )
-            else:
-                hands = samples.hands_body if samples.hands_local is None else projected
-            physical = stats["hands_global"].denormalize(hands)
-        return physical.reshape(count, num_samples, frames, 30, 9)
+        return outputs
 
     def _branch_hands(
         self, branch: BodyBranch, motion: Motion, num_samples: int, seed: int
     ) -> torch.Tensor:
-        """Return a plug-in branch's normalised global hands ``(samples, frames, 30, 9)``.
+        """Return a plug-in branch's global hands ``(samples, frames, 30, 9)``, physical.
 
         ``motion`` is at the model's frame rate; it is resampled to the branch's and back.
         """
@@ -475,17 +381,4 @@ class Both2HandsPipeline:
                     at_branch_rate.with_hands(pose), motion.fps, num_frames=motion.num_frames
                 ).hand_pose
             features.append(motion.with_hands(pose).features(self.model.skeleton).hands_global)
-        return self.model.stats["hands_global"].normalize(torch.stack(features).float())
-
-    def _to_axis_angle(self, hands: torch.Tensor, body: torch.Tensor) -> torch.Tensor:
-        """Return local hand axis-angle ``(samples, frames, 30, 3)`` from global hand features.
-
-        ``hands`` ``(samples, frames, 30, 9)``; ``body`` physical ``C_B`` ``(frames, 22, 9)``
-        gives the wrists' global rotations that the hand rotations are made relative to.
-        """
-        samples = hands.shape[0]
-        body_rotations = rot6d_to_matrix(body[..., 3:].double()).expand(samples, -1, -1, -1, -1)
-        hand_rotations = rot6d_to_matrix(hands[..., 3:].double())
-        full = torch.cat((body_rotations, hand_rotations), dim=-3)
-        local = inverse_kinematics(full, PARENTS)[..., HAND_JOINTS, :, :]
-        return matrix_to_axis_angle(local).float()
+        return torch.stack(features).float()

@@ -71,6 +71,7 @@ def sample_branches(
     generator: torch.Generator | None = None,
     show_progress: bool = False,
     precision: str = "float32",
+    noise: dict[str, torch.Tensor] | None = None,
 ) -> BranchSamples:
     """Return the clean samples of the body and/or text branch, stepped in one shared loop.
 
@@ -87,6 +88,9 @@ def sample_branches(
             min-max features); None for no clamp.
         padding_mask: ``(batch, frames)`` True at padding frames.
         generator: random source of the initial noise and the ancestral steps.
+        noise: the initial noise of each branch run (``"body"``, ``"text"``: ``shape`` standard
+            normal draws), drawn by the caller; None: drawn here from ``generator``, the body
+            branch's first.
         show_progress: a tqdm bar over the steps.
         precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
             matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
@@ -102,8 +106,14 @@ def sample_branches(
         raise ValueError("sample_branches needs a body denoiser, a text denoiser or both.")
     device = (body if body is not None else text).device
     samplers = {name: diffusion.sampler(sampler, num_steps) for name in branches}
+    if noise is not None and set(noise) != set(branches):
+        raise ValueError(f"noise for {sorted(noise)} but the branches run are {sorted(branches)}.")
     samples = {
-        name: torch.randn(shape, generator=generator, device=device)
+        name: (
+            torch.randn(shape, generator=generator, device=device)
+            if noise is None
+            else noise[name].to(device)
+        )
         * samplers[name].init_noise_sigma
         for name in branches
     }

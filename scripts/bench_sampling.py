@@ -6,9 +6,17 @@ For each model size (the paper's and the CPU default, random weights: timing onl
   ddim:   both branches x 50 DDIM steps, then 3 blending passes;
   dpm:    both branches x 20 DPM-Solver++ steps, then 3 blending passes;
 all in one run, with each one's speedup over the paper procedure. The last line reads
-`speedup_vs_paper=<ratio>`: the DPM-Solver++ path's speedup on the CPU default model.
+`speedup_vs_paper=<ratio>`: the DPM-Solver++ path's speedup on the CPU default model (on the
+last of ``--configs``).
+
+The text branch reads "make a fist" encoded as the pipeline encodes it
+(``HandDenoiser.encode_text``: sentence embedding, plus word tokens for a denoiser with
+``text_tokens``), by the model's own text encoder; where its weights are not on this machine (the
+paper's CLIP ViT-L/14), by a random open_clip tower of the same width (``tiny-clip``: CLIP's
+tokenizer, so the same tokens). Encoding is not timed.
 
 Usage: python scripts/bench_sampling.py [--paper-steps 1000] [--device cpu]
+    [--configs paper default]   # names in configs/both2hands or YAML files with a model: section
 """
 
 from __future__ import annotations
@@ -25,32 +33,50 @@ from both2hands.config import config_from_dict
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
-from both2hands.projection import project_normalized
+from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import blend, sample_branches
+from both2hands.text import MissingTextEncoderWeightsError, build_text_encoder
 
 CONFIGS = Path(__file__).resolve().parents[1] / "configs" / "both2hands"
+PROMPT = "make a fist"
 
 
 def _model_config(name: str) -> ModelConfig:
-    data = yaml.safe_load((CONFIGS / f"{name}.yaml").read_text())
-    return config_from_dict(ModelConfig, data["model"], source=str(CONFIGS / f"{name}.yaml"))
+    """Return the model config of ``configs/both2hands/<name>.yaml`` or of the YAML file ``name``."""
+    path = CONFIGS / f"{name}.yaml" if (CONFIGS / f"{name}.yaml").is_file() else Path(name)
+    data = yaml.safe_load(path.read_text())
+    return config_from_dict(ModelConfig, data["model"], source=str(path))
 
 
-def _time_procedure(config: ModelConfig, sampler: str, steps: int, device: str) -> float:
-    torch.manual_seed(0)
-    body_model = HandDenoiser(config.body_denoiser).to(device).eval()
-    text_model = HandDenoiser(config.text_denoiser).to(device).eval()
-    blender = CrossAttentionBlender(config.blender).to(device).eval()
+def _text_input(config: ModelConfig, text_model: HandDenoiser) -> tuple[torch.Tensor, str]:
+    """Return the text denoiser's input for ``PROMPT`` ``(1, dim)`` or ``(1, 1 + L, dim)`` and
+    the name of the encoder that made it."""
+    try:
+        encoder = build_text_encoder(config.text_encoder)
+    except MissingTextEncoderWeightsError:
+        spec = {"name": "tiny-clip", "embed_dim": config.text_denoiser.text_dim}
+        return text_model.encode_text(build_text_encoder(spec), [PROMPT]), "tiny-clip stand-in"
+    return text_model.encode_text(encoder, [PROMPT]), encoder.name
+
+
+def _time_procedure(
+    config: ModelConfig,
+    networks: dict[str, torch.nn.Module],
+    text: torch.Tensor,
+    sampler: str,
+    steps: int,
+    device: str,
+) -> float:
+    """Return the seconds of one sample: both branches, projection and 3 blending passes."""
     frames = config.window
     body = torch.randn(1, frames, 22, 9, device=device)
-    text = torch.randn(1, config.text_denoiser.text_dim, device=device)
     start = time.perf_counter()
     samples = sample_branches(
         MotionDiffusion(config.diffusion),
         (1, frames, 30, 9),
-        body_denoiser=body_model,
+        body_denoiser=networks["body_denoiser"],
         body=body,
-        text_denoiser=text_model,
+        text_denoiser=networks["text_denoiser"],
         text=text,
         sampler=sampler,
         num_steps=steps,
@@ -64,33 +90,50 @@ def _time_procedure(config: ModelConfig, sampler: str, steps: int, device: str) 
         for name, shape in (("body", (22, 9)), ("hands_global", (30, 9)), ("hands_local", (30, 9)))
     }
     projected = project_normalized(samples.hands_local, body, stats, Skeleton.default())
-    blend(blender, samples.hands_body, projected, passes=3)
+    text_hands = blender_text_input(samples.hands_local, projected, config.hand_projection)
+    blend(networks["blender"], samples.hands_body, text_hands, passes=3)
     if device.startswith("cuda"):
         torch.cuda.synchronize()
     return time.perf_counter() - start
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--paper-steps", type=int, default=1000, help="DDPM steps of the paper procedure"
     )
     parser.add_argument("--device", default="cpu")
-    args = parser.parse_args()
+    parser.add_argument(
+        "--configs",
+        nargs="+",
+        default=["paper", "default"],
+        help="model sizes: names in configs/both2hands or YAML files with a model: section",
+    )
+    args = parser.parse_args(argv)
 
     procedures = [("paper", "ddpm", args.paper_steps), ("ddim", "ddim", 50), ("dpm", "dpm", 20)]
     print(f"device {args.device}, {torch.get_num_threads()} threads, batch 1, one window")
     speedup = float("nan")
-    for size in ("paper", "default"):
+    for size in args.configs:
         config = _model_config(size)
-        _time_procedure(config, "dpm", 2, args.device)  # warm-up
+        torch.manual_seed(0)
+        networks = {
+            "body_denoiser": HandDenoiser(config.body_denoiser),
+            "text_denoiser": HandDenoiser(config.text_denoiser),
+            "blender": CrossAttentionBlender(config.blender),
+        }
+        networks = {name: network.to(args.device).eval() for name, network in networks.items()}
+        text, encoder = _text_input(config, networks["text_denoiser"])
+        text = text.to(args.device)
+        _time_procedure(config, networks, text, "dpm", 2, args.device)  # warm-up
         seconds = {
-            name: _time_procedure(config, sampler, steps, args.device)
+            name: _time_procedure(config, networks, text, sampler, steps, args.device)
             for name, sampler, steps in procedures
         }
         width = config.body_denoiser.latent_dim
         print(
-            f"{size} model (d={width}, N={config.body_denoiser.num_layers}, {config.window} frames):"
+            f"{Path(size).stem} model (d={width}, N={config.body_denoiser.num_layers}, "
+            f"{config.window} frames, text {tuple(text.shape[1:])} from {encoder}):"
         )
         for name, sampler, steps in procedures:
             ratio = seconds["paper"] / seconds[name]

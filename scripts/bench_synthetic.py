@@ -19,14 +19,14 @@ from both2hands.motion.synthetic import SynthConfig, write_dataset
 from both2hands.motion.synthetic.stats import dataset_statistics
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--clips", type=int, default=5000)
     parser.add_argument("--min-frames", type=int, default=150)
     parser.add_argument("--max-frames", type=int, default=150)
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--stats", action="store_true", help="print the dataset's statistics")
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     config = SynthConfig(min_frames=args.min_frames, max_frames=args.max_frames)
     with tempfile.TemporaryDirectory() as scratch:
         out = Path(scratch) / "synthetic"

@@ -27,12 +27,12 @@ def _seconds(call, repeats: int) -> float:
     return (time.perf_counter() - start) / repeats
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--batch", type=int, default=128)
     parser.add_argument("--repeats", type=int, default=3)
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     model = load_model_folder(args.checkpoint or DEFAULT_MODEL_PATH)
     denoiser = model.networks["text_denoiser"].eval()
     decoder, width = denoiser.transformer, denoiser.config.latent_dim

@@ -1,7 +1,8 @@
 """Write examples/body.npz: a body motion of about 10 s from the project's synthetic generator.
 
 Takes the longest clip of the synthetic test split whose arms move (a raise, point, wave,
-reach or beat program; the first one on ties) and saves it in the AMASS SMPL+H layout, with relaxed hands.
+reach or beat program; the first one on ties) and saves it in the AMASS SMPL+H layout, Z-up as
+AMASS files are (the synthetic data is Y-up), with relaxed hands.
 
 Usage: python scripts/make_example_body.py [--data data/synthetic] [--out examples/body.npz]
 """
@@ -21,11 +22,11 @@ from both2hands.motion.synthetic import load_synthetic_split
 MOVING_ARMS = ("raise_arm", "raise_both", "point", "wave_arm", "reach", "beat")
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--data", type=Path, default=Path("data/synthetic"))
     parser.add_argument("--out", type=Path, default=Path("examples/body.npz"))
-    args = parser.parse_args()
+    args = parser.parse_args(argv)
     records = json.loads((args.data / "test.json").read_text())
     clips = load_synthetic_split(args.data, "test")
     moving = [
@@ -38,7 +39,7 @@ def main() -> None:
     clip = max(moving, key=lambda item: item[:2])[2]
     example = replace(
         clip, hand_pose=np.zeros_like(clip.hand_pose), texts={"body": clip.texts["body"]}, extras={}
-    )
+    ).in_up_axis("z")
     args.out.parent.mkdir(parents=True, exist_ok=True)
     save_amass(args.out, example)
     print(

@@ -1,6 +1,7 @@
 """Render the README gallery: the shipped model on the example body for a few prompts.
 
-Usage: python scripts/make_gallery.py [--checkpoint DIR] [--out docs/images/gallery.png]
+Usage: python scripts/make_gallery.py [--checkpoint DIR] [--body examples/body.npz]
+    [--out docs/images/gallery.png] [--num-steps N]
 """
 
 from __future__ import annotations
@@ -19,14 +20,20 @@ PROMPTS = (
 )
 
 
-def main() -> None:
+def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", type=Path, default=None)
     parser.add_argument("--body", default="examples/body.npz")
     parser.add_argument("--out", type=Path, default=Path("docs/images/gallery.png"))
-    args = parser.parse_args()
+    parser.add_argument(
+        "--num-steps", type=int, default=None, help="sampling steps (default: the sampler's)"
+    )
+    args = parser.parse_args(argv)
     pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
-    motions = [pipe(text=prompt, body=args.body, seed=0).motions[0] for prompt in PROMPTS]
+    motions = [
+        pipe(text=prompt, body=args.body, seed=0, num_steps=args.num_steps).motions[0]
+        for prompt in PROMPTS
+    ]
     print(
         f"wrote {render_strip(motions, args.out, titles=[f'“{p}”' for p in PROMPTS], num_frames=5)}"
     )

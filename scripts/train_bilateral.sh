@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Trains the shipped bilateral model (configs/bilateral/default.yaml) on data/synthetic's train
 # split and copies the exported model folder into bilateral/assets/default_model.
-# One CPU thread (the machine is shared); about 8 minutes.
+# One CPU thread (the machine is shared).
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 cd "$root"

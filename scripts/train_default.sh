@@ -1,8 +1,7 @@
 #!/usr/bin/env bash
 # Trains the model shipped inside the package: writes the synthetic benchmark if it is missing,
-# trains configs/both2hands/default.yaml (44 min 36 s for the whole script, measured on the
-# 2-core CPU from a fresh checkout; resumes if interrupted), and copies the exported model folder
-# to both2hands/assets/default_model.
+# trains configs/both2hands/default.yaml (about an hour on a 2-core CPU, docs/results.md; resumes
+# if interrupted), and copies the exported model folder to both2hands/assets/default_model.
 set -euo pipefail
 root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bash "$root/scripts/setup_env.sh"

@@ -68,7 +68,7 @@ def load_script() -> Callable[[str], ModuleType]:
     return _load_script
 
 
-def write_tiny_model(folder: Path, window: int = 40, seed: int = 0) -> Path:
+def write_tiny_model(folder: Path, window: int = 40, seed: int = 0, frame: str = "world") -> Path:
     """Write a model folder of tiny random networks (tiny-clip text encoder) and return it."""
     import torch
 
@@ -85,6 +85,7 @@ def write_tiny_model(folder: Path, window: int = 40, seed: int = 0) -> Path:
         blender=BlenderConfig(**tiny),
         text_encoder={"name": "tiny-clip"},
         window=window,
+        frame=frame,
     )
     networks = {
         "body_denoiser": HandDenoiser(config.body_denoiser),
@@ -104,3 +105,9 @@ def write_tiny_model(folder: Path, window: int = 40, seed: int = 0) -> Path:
 def tiny_model_folder(tmp_path_factory) -> Path:
     """Return a model folder of tiny random networks with a 40-frame window."""
     return write_tiny_model(tmp_path_factory.mktemp("tiny_model") / "model")
+
+
+@pytest.fixture(scope="session")
+def tiny_model_writer() -> Callable[..., Path]:
+    """Return ``write_tiny_model`` (a fixture: test modules cannot import a conftest)."""
+    return write_tiny_model

@@ -7,7 +7,8 @@ import torch
 from both2hands.geometry import Skeleton
 from both2hands.motion import load_amass, resample
 from both2hands.motion.demo import demo_motion
-from both2hands.pipeline import Both2HandsPipeline, _crossfade, _window_starts
+from both2hands.motion.windows import generation_starts
+from both2hands.pipeline import Both2HandsPipeline
 
 
 @pytest.fixture(scope="module")
@@ -66,8 +67,8 @@ def test_long_input_is_windowed_without_seams(pipeline, monkeypatch):
     # Joined without cross-fading, consecutive windows would differ by 0.1 rad at their border.
     calls = []
 
-    def disagreeing_windows(self, body, *args, **kwargs):
-        count, frames = body.shape[:2]
+    def disagreeing_windows(model, diffusion, requests, chunk, *args, **kwargs):
+        count, frames = len(chunk), max(w.length for w in chunk)
         offset = len(calls)
         calls.append(count)
         angle = 0.1 * (torch.arange(count) + offset)
@@ -77,28 +78,18 @@ def test_long_input_is_windowed_without_seams(pipeline, monkeypatch):
         rotation[:, 1, 2], rotation[:, 2, 1] = -torch.sin(angle), torch.sin(angle)
         hands = torch.zeros(count, 1, frames, 30, 9)
         hands[..., 3:] = rotation[:, None, None, None, :2, :].reshape(count, 1, 1, 1, 6)
-        return hands
+        return {"both2hands": hands}
 
-    monkeypatch.setattr(Both2HandsPipeline, "_sample_windows", disagreeing_windows)
+    monkeypatch.setattr("both2hands.generation._sample_batch", disagreeing_windows)
     monkeypatch.setattr("both2hands.pipeline._WINDOWS_PER_CHUNK", 2)  # several chunks, too
     result = pipeline(
         text="open and close", body=demo_motion(150, fps=30.0), sampler="ddim", num_steps=2
     )
-    assert sum(calls) == len(_window_starts(150, 40, 10)) == 5 and len(calls) == 3
+    assert sum(calls) == len(generation_starts(150, 40)) == 5 and len(calls) == 3
     rotations = result.hands_global[0, :, 0, 3:]  # (frames, 6) of one joint
     jumps = (rotations[1:] - rotations[:-1]).norm(dim=-1)
     # A 0.1 rad disagreement spread over the 10-frame cross-fade: steps of about 0.1 / 11.
     assert jumps.max() < 0.1 / 5
-
-
-def test_crossfade_weights_sum_to_one():
-    starts = _window_starts(100, 40, 30)
-    assert starts[0] == 0 and starts[-1] == 60
-    constant = torch.ones(len(starts), 1, 40, 1)
-    torch.testing.assert_close(_crossfade(constant, starts, 100, 40), torch.ones(1, 100, 1))
-    ramp = torch.arange(100.0)
-    windows = torch.stack([ramp[s : s + 40] for s in starts])[:, None, :, None]
-    torch.testing.assert_close(_crossfade(windows, starts, 100, 40), ramp[None, :, None])
 
 
 def test_save_writes_one_file_per_sample(pipeline, tmp_path):

@@ -7,30 +7,26 @@ Phases, in order: ``autoencoders`` (single-hand and perceptual autoencoders on f
 generator seeded by ``(seed, step)`` and every process takes its share, so a resumed run repeats
 what the interrupted one would have done.
 
-Run folder::
-
-    config.yaml      the resolved BilateralTrainConfig
-    metrics.jsonl    one line per logged step
-    state/           accelerate state (weights, optimisers, memory banks, RNG) and progress.json
-    model/           the exported model folder, what ``load_bilateral_model`` reads
+The run folder is ``both2hands.training.run``'s (``config.yaml``, ``metrics.jsonl``, ``state/``
+with the memory banks, ``model/``: what ``load_bilateral_model`` reads); ``progress.json`` also
+records whether the prototype memory is built. A resume refuses a recipe that changed in a field
+that matters (``_may_change_on_resume``).
 """
 
 from __future__ import annotations
 
 import copy
-import json
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import torch
-import yaml
 from accelerate import Accelerator
 from tqdm.auto import tqdm
 
 from bilateral.checkpoint import save_bilateral_model
-from bilateral.config import BilateralTrainConfig
+from bilateral.config import BilateralTrainConfig, load_bilateral_train_config
 from bilateral.data import BilateralStats, WindowBank
 from bilateral.model import BilateralModel, build_networks
 from bilateral.models import MotionDiscriminator
@@ -39,13 +35,14 @@ from bilateral.training.objectives import (
     StageOneObjective,
     StageTwoObjective,
 )
-from both2hands.config import config_to_dict
 from both2hands.motion import Motion
+from both2hands.training.run import TrainingRun, check_resume, seed_step, step_generator
 
 __all__ = ["PHASES", "train"]
 
 PHASES = ("autoencoders", "stage_one", "stage_two")
-_PROGRESS_FILE = "progress.json"
+_FREE = ("output_dir", "log_every", "checkpoint_every")
+"""Recipe fields that change nothing a run computes."""
 
 
 @dataclass
@@ -92,6 +89,22 @@ def _phase_start(config: BilateralTrainConfig, phase: str) -> int:
     return sum(getattr(config, name).steps for name in PHASES[: PHASES.index(phase)])
 
 
+def _may_change_on_resume(
+    key: str, saved: BilateralTrainConfig, config: BilateralTrainConfig, progress: dict[str, Any]
+) -> bool:
+    """Return whether a resume may change ``key``: output and logging; a phase's settings while
+    the saved run has not begun that phase under both recipes; ``prototype_frames`` while the
+    prototype memory is not built. A run resumed so ends as the changed recipe trained from
+    scratch would (every phase's learning rate follows its own step count)."""
+    if key in _FREE:
+        return True
+    phase = key.split(".")[0]
+    step = progress["step"]
+    if phase in PHASES:
+        return step <= min(_phase_start(saved, phase), _phase_start(config, phase))
+    return key == "prototype_frames" and not progress["prototypes_built"]
+
+
 def _set_learning_rate(optimizer: torch.optim.Optimizer, rate: float) -> None:
     for group in optimizer.param_groups:
         group["lr"] = rate
@@ -111,7 +124,7 @@ def _build_prototypes(run: _Run) -> None:
     ``prototype_frames`` streamed frames then move each arg-max slot as TMM's update does.
     """
     config, data = run.config, run.data
-    generator = torch.Generator().manual_seed(config.seed * 1_000_003 - 1)
+    generator = step_generator(config.seed, -1)
     encoder = run.networks["perceptual_autoencoder"]
     memory = run.networks["sampler"].prototypes
     slots = memory.bank.shape[0]
@@ -130,11 +143,11 @@ class _Run:
     data: _Data
     networks: dict[str, torch.nn.Module]
     discriminator: MotionDiscriminator
-    output: Path
+    folder: TrainingRun
 
 
 def _export(run: _Run, step: int, last: dict[str, float]) -> None:
-    if not run.accelerator.is_main_process:
+    if not run.folder.is_main:
         return
     networks = {
         name: copy.deepcopy(run.accelerator.unwrap_model(module)).cpu()
@@ -150,22 +163,88 @@ def _export(run: _Run, step: int, last: dict[str, float]) -> None:
         "frames": run.data.bank.num_frames,
         "last_losses": last,
     }
-    save_bilateral_model(run.output / "model", model, info)
+    save_bilateral_model(run.folder.model_dir, model, info)
 
 
 def _save(run: _Run, step: int, prototypes_built: bool) -> None:
-    """Save everything a resume needs; ``progress.json`` is written last and marks a full save."""
-    state_dir = run.output / "state"
-    run.accelerator.save_state(str(state_dir), safe_serialization=True)
-    if run.accelerator.is_main_process:
-        progress = {"step": step, "prototypes_built": prototypes_built}
-        (state_dir / _PROGRESS_FILE).write_text(json.dumps(progress))
+    """Save everything a resume needs."""
+    run.folder.save_state({"step": step, "prototypes_built": prototypes_built})
 
 
-def _log(run: _Run, record: dict) -> None:
-    if run.accelerator.is_main_process:
-        with (run.output / "metrics.jsonl").open("a") as handle:
-            handle.write(json.dumps(record) + "\n")
+@dataclass
+class _Optimisation:
+    """Each phase's objective, optimiser and trained parameters, prepared by accelerate."""
+
+    objectives: dict[str, torch.nn.Module]
+    optimizers: dict[str, torch.optim.Optimizer]
+    trained: dict[str, list[torch.nn.Parameter]]
+    discriminator: torch.optim.Optimizer
+
+
+def _optimisation(run: _Run) -> _Optimisation:
+    config, networks = run.config, run.networks
+    single, perceptual = networks["single_hand_autoencoder"], networks["perceptual_autoencoder"]
+    sampler = networks["sampler"]
+    objectives = {
+        "autoencoders": AutoencoderObjective(single, perceptual),
+        "stage_one": StageOneObjective(
+            networks["stage_one"], single, perceptual, run.discriminator, config.model.stage_one
+        ),
+        "stage_two": StageTwoObjective(sampler, perceptual),
+    }
+    trained = {
+        "autoencoders": [*single.parameters(), *perceptual.parameters()],
+        "stage_one": list(networks["stage_one"].parameters()),
+        "stage_two": [*sampler.header.parameters(), *sampler.generator.parameters()],
+    }
+    optimizers = {
+        name: torch.optim.Adam(params, lr=getattr(config, name).lr)
+        for name, params in trained.items()
+    }
+    disc_optimizer = torch.optim.Adam(run.discriminator.parameters(), lr=config.stage_one.lr)
+    prepared = run.accelerator.prepare(*objectives.values(), *optimizers.values(), disc_optimizer)
+    return _Optimisation(
+        objectives=dict(zip(PHASES, prepared[:3], strict=True)),
+        optimizers=dict(zip(PHASES, prepared[3:6], strict=True)),
+        trained=trained,
+        discriminator=prepared[6],
+    )
+
+
+def _train_step(
+    run: _Run, parts: _Optimisation, step: int, phase: str
+) -> tuple[dict[str, torch.Tensor], float]:
+    """Run global step ``step`` of ``phase``; return its losses and learning rate."""
+    config, data, accelerator = run.config, run.data, run.accelerator
+    settings = getattr(config, phase)
+    seed_step(config.seed, step, accelerator.process_index)
+    generator = step_generator(config.seed, step)
+    for name in ("single_hand_autoencoder", "perceptual_autoencoder"):
+        run.networks[name].train(phase == "autoencoders").requires_grad_(phase == "autoencoders")
+    objective, optimizer = parts.objectives[phase], parts.optimizers[phase]
+    rate = settings.learning_rate(step - _phase_start(config, phase))
+    _set_learning_rate(optimizer, rate)
+    if phase == "stage_one":
+        _set_learning_rate(parts.discriminator, rate)
+    objective.train()
+    if phase == "stage_one":
+        indices = torch.randint(0, len(data.bank), (settings.batch_size,), generator=generator)
+        body, hands = _share(accelerator, *data.windows(indices))
+        losses = objective(body, hands)
+    else:
+        frames = torch.randint(0, data.hands.shape[0], (settings.batch_size,), generator=generator)
+        (hands,) = _share(accelerator, data.hands[frames])
+        losses = objective(hands) if phase == "autoencoders" else objective(hands, generator)
+    optimizer.zero_grad(set_to_none=True)
+    accelerator.backward(losses["loss"])
+    if settings.grad_clip:
+        accelerator.clip_grad_norm_(parts.trained[phase], settings.grad_clip)
+    optimizer.step()
+    if "disc" in losses:
+        parts.discriminator.zero_grad(set_to_none=True)
+        accelerator.backward(losses["disc"])
+        parts.discriminator.step()
+    return losses, rate
 
 
 def train(
@@ -180,100 +259,44 @@ def train(
     Args:
         config: the recipe; ``config.output_dir`` is the run folder.
         motions: clips to train on instead of loading ``config.data.source``.
-        resume: continue from ``output_dir/state`` when it exists.
+        resume: continue from ``output_dir/state`` when it exists; a recipe that differs from
+            the saved one in a field that matters raises ``ConfigError`` naming each such field.
         show_progress: a progress bar (main process only).
         stop_after: stop once this many steps are done in total (as if killed after the last
             checkpoint); used to test resuming.
     """
+    if resume:
+        check_resume(config.output_dir, config, load_bilateral_train_config, _may_change_on_resume)
     accelerator = Accelerator(cpu=not torch.cuda.is_available())
-    output = Path(config.output_dir)
-    if accelerator.is_main_process:
-        output.mkdir(parents=True, exist_ok=True)
-        (output / "config.yaml").write_text(yaml.safe_dump(config_to_dict(config), sort_keys=False))
     torch.manual_seed(config.seed)
     data = _load_data(config, motions)
     networks = build_networks(config.model)
-    stage = config.model.stage_one
-    discriminator = MotionDiscriminator(channels=stage.discriminator_dim)
-    run = _Run(accelerator, config, data, networks, discriminator, output)
-    single, perceptual = networks["single_hand_autoencoder"], networks["perceptual_autoencoder"]
-    sampler = networks["sampler"]
-    objectives = {
-        "autoencoders": AutoencoderObjective(single, perceptual),
-        "stage_one": StageOneObjective(
-            networks["stage_one"], single, perceptual, discriminator, stage
-        ),
-        "stage_two": StageTwoObjective(sampler, perceptual),
-    }
-    trained = {
-        "autoencoders": [*single.parameters(), *perceptual.parameters()],
-        "stage_one": list(networks["stage_one"].parameters()),
-        "stage_two": [*sampler.header.parameters(), *sampler.generator.parameters()],
-    }
-    optimizers = {
-        name: torch.optim.Adam(params, lr=getattr(config, name).lr)
-        for name, params in trained.items()
-    }
-    disc_optimizer = torch.optim.Adam(discriminator.parameters(), lr=config.stage_one.lr)
-    prepared = accelerator.prepare(*objectives.values(), *optimizers.values(), disc_optimizer)
-    objectives = dict(zip(PHASES, prepared[:3], strict=True))
-    optimizers = dict(zip(PHASES, prepared[3:6], strict=True))
-    disc_optimizer = prepared[6]
-
-    state_dir = output / "state"
+    discriminator = MotionDiscriminator(channels=config.model.stage_one.discriminator_dim)
+    folder = TrainingRun(config.output_dir, accelerator)
+    run = _Run(accelerator, config, data, networks, discriminator, folder)
+    parts = _optimisation(run)
     step, prototypes_built = 0, False
-    if resume and (state_dir / _PROGRESS_FILE).is_file():
-        accelerator.load_state(str(state_dir))
-        progress = json.loads((state_dir / _PROGRESS_FILE).read_text())
+    if folder.start(config, resume):
+        progress = folder.load_state()
         step, prototypes_built = int(progress["step"]), bool(progress["prototypes_built"])
-    elif accelerator.is_main_process:
-        (output / "metrics.jsonl").unlink(missing_ok=True)  # a fresh run starts a fresh log
     full = sum(getattr(config, name).steps for name in PHASES)
     total = full if stop_after is None else min(stop_after, full)
     bar = tqdm(total=total, initial=step, desc="training", disable=not show_progress)
-    started, started_step, last = time.perf_counter(), step, {}
+    folder.start_timer(step)
+    last = {}
     while step < total:
         phase = _phase_of(config, step)
-        settings = getattr(config, phase)
         if phase == "stage_two" and not prototypes_built:
             _build_prototypes(run)
             prototypes_built = True
-        torch.manual_seed((config.seed * 1_000_003 + step) * 64 + accelerator.process_index)
-        generator = torch.Generator().manual_seed(config.seed * 1_000_003 + step)
-        for module in (single, perceptual):
-            module.train(phase == "autoencoders").requires_grad_(phase == "autoencoders")
-        objective, optimizer = objectives[phase], optimizers[phase]
-        rate = settings.learning_rate(step - _phase_start(config, phase))
-        _set_learning_rate(optimizer, rate)
-        if phase == "stage_one":
-            _set_learning_rate(disc_optimizer, rate)
-        objective.train()
-        if phase == "stage_one":
-            indices = torch.randint(0, len(data.bank), (settings.batch_size,), generator=generator)
-            body, hands = _share(accelerator, *data.windows(indices))
-            losses = objective(body, hands)
-        else:
-            frames = torch.randint(
-                0, data.hands.shape[0], (settings.batch_size,), generator=generator
-            )
-            (hands,) = _share(accelerator, data.hands[frames])
-            losses = objective(hands) if phase == "autoencoders" else objective(hands, generator)
-        optimizer.zero_grad(set_to_none=True)
-        accelerator.backward(losses["loss"])
-        if settings.grad_clip:
-            accelerator.clip_grad_norm_(trained[phase], settings.grad_clip)
-        optimizer.step()
-        if "disc" in losses:
-            disc_optimizer.zero_grad(set_to_none=True)
-            accelerator.backward(losses["disc"])
-            disc_optimizer.step()
+        losses, rate = _train_step(run, parts, step, phase)
         step += 1
         bar.update(1)
         if step % config.log_every == 0 or step == total:
             last = {name: float(value.detach()) for name, value in losses.items()}
             bar.set_postfix(phase=phase, loss=f"{last['loss']:.4f}")
-            speed = (step - started_step) / max(time.perf_counter() - started, 1e-9)
-            _log(run, {"step": step, "phase": phase, "lr": rate, "steps_per_s": speed, **last})
+            speed = folder.steps_per_second(step)
+            folder.log({"step": step, "phase": phase, "lr": rate, "steps_per_s": speed, **last})
         if step % config.checkpoint_every == 0 or step == total:
             _save(run, step, prototypes_built)
             _export(run, step, last)
@@ -283,4 +306,4 @@ def train(
         _export(run, step, last)
     bar.close()
     accelerator.wait_for_everyone()
-    return output / "model"
+    return folder.model_dir

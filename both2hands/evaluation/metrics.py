@@ -2,17 +2,21 @@
 
 Every function takes plain feature arrays (numpy or torch, float64 internally) so that it can be
 tested with hand-computed values; the evaluator that produces the features lives elsewhere.
-Random choices take a ``numpy.random.Generator`` so results are reproducible.
+Random choices take a ``numpy.random.Generator`` so results are reproducible. Confidence intervals
+over replications use Student's t (``t_critical``, ``mean_ci95``).
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 import torch
 
 __all__ = [
+    "FHD_WINDOW",
+    "FHD_WINDOW_STRIDE",
     "GaussianStats",
     "compact_pairs",
     "diversity",
@@ -25,7 +29,16 @@ __all__ = [
     "multimodality_of_pairs",
     "multimodality_pairs",
     "r_precision",
+    "t_critical",
+    "wasserstein_1d",
+    "window_features",
 ]
+
+
+FHD_WINDOW = 32
+"""Frames of a windowed-FHD window (about a second at 30 fps)."""
+FHD_WINDOW_STRIDE = 16
+"""Frames between the starts of consecutive windowed-FHD windows."""
 
 
 def _as_array(features: np.ndarray | torch.Tensor) -> np.ndarray:
@@ -240,15 +253,106 @@ def multimodality(
     return multimodality_of_pairs(features, pairs)
 
 
+def _two_sided_t_probability(t: float, df: int) -> float:
+    """Return ``P(|T| < t)`` for Student's t with an integer ``df`` (closed form, exact).
+
+    With ``θ = atan(t / √df)``, ``c = cos θ`` and ``s = sin θ`` (Abramowitz & Stegun 26.7.3–4):
+    odd ``df``: ``(2/π) (θ + s (c + 2/3 c³ + (2·4)/(3·5) c⁵ + … ))`` up to ``c^(df-2)``;
+    even ``df``: ``s (1 + 1/2 c² + (1·3)/(2·4) c⁴ + … )`` up to ``c^(df-2)``.
+    """
+    theta = math.atan(t / math.sqrt(df))
+    cosine, sine = math.cos(theta), math.sin(theta)
+    if df % 2 == 1:
+        term, total = cosine, 0.0
+        for k in range(1, (df - 1) // 2 + 1):
+            total += term
+            term *= cosine**2 * (2 * k) / (2 * k + 1)
+        return 2 / math.pi * (theta + sine * total)
+    term, total = 1.0, 0.0
+    for k in range(1, df // 2 + 1):
+        total += term
+        term *= cosine**2 * (2 * k - 1) / (2 * k)
+    return sine * total
+
+
+def t_critical(df: int, confidence: float = 0.95) -> float:
+    """Return the two-sided critical value of Student's t with ``df`` degrees of freedom.
+
+    ``P(|T| < t_critical(df)) = confidence``: 12.706 for one degree of freedom, 4.303 for two,
+    2.093 for 19, towards 1.960 as ``df`` grows. Found by bisection on the exact distribution
+    function, to about 1e-12.
+    """
+    if int(df) != df or df < 1:
+        raise ValueError(f"degrees of freedom must be a positive integer, got {df}.")
+    if not 0 < confidence < 1:
+        raise ValueError(f"confidence must lie in (0, 1), got {confidence}.")
+    low, high = 0.0, 1.0
+    while _two_sided_t_probability(high, int(df)) < confidence:
+        low, high = high, 2 * high
+    for _ in range(200):
+        middle = (low + high) / 2
+        if _two_sided_t_probability(middle, int(df)) < confidence:
+            low = middle
+        else:
+            high = middle
+        if high - low < 1e-13 * high:
+            break
+    return (low + high) / 2
+
+
 def mean_ci95(values: np.ndarray | list[float]) -> tuple[float, float | None]:
     """Return the mean over replications and the half-width of its 95 % confidence interval.
 
-    The half-width is ``1.96 s / √R`` with ``s`` the unbiased standard deviation of the ``R``
-    values (normal approximation, as Guo et al.); it is None for a single replication.
+    The half-width is ``t s / √R``: ``s`` the unbiased standard deviation of the ``R`` values and
+    ``t = t_critical(R - 1)`` Student's two-sided 95 % value (4.303 for 3 replications, 2.093 for
+    20). It is None for a single replication.
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 1 or values.size == 0:
         raise ValueError(f"values must be a non-empty 1-D sequence, got shape {values.shape}.")
     if values.size == 1:
         return float(values[0]), None
-    return float(values.mean()), float(1.96 * values.std(ddof=1) / np.sqrt(values.size))
+    spread = values.std(ddof=1) / np.sqrt(values.size)
+    return float(values.mean()), float(t_critical(values.size - 1) * spread)
+
+
+def wasserstein_1d(first: np.ndarray | torch.Tensor, second: np.ndarray | torch.Tensor) -> float:
+    """Return the 1-D Wasserstein (earth mover's) distance of two samples, in their unit.
+
+    ``W₁ = ∫ |F₁(x) − F₂(x)| dx`` for the empirical distribution functions of the two samples
+    (any shapes, flattened; the sizes may differ): exact, from the sorted union of the values.
+    """
+    first, second = np.sort(_as_array(first).ravel()), np.sort(_as_array(second).ravel())
+    if first.size == 0 or second.size == 0:
+        raise ValueError(
+            f"wasserstein_1d needs two non-empty samples, got {first.size} and {second.size}."
+        )
+    values = np.sort(np.concatenate((first, second)))
+    cdf_first = np.searchsorted(first, values[:-1], side="right") / first.size
+    cdf_second = np.searchsorted(second, values[:-1], side="right") / second.size
+    return float(np.sum(np.abs(cdf_first - cdf_second) * np.diff(values)))
+
+
+def window_features(
+    frame_features: np.ndarray | torch.Tensor, window: int, stride: int | None = None
+) -> np.ndarray:
+    """Return the features ``(windows, 2 * dim)`` of a clip's windows of ``window`` frames.
+
+    ``frame_features`` is one clip's ``(frames, dim)``; windows start every ``stride`` frames
+    (default ``window // 2``) and each is summarised by the mean and the (population) standard
+    deviation of its frames' features, side by side. The mean says which poses the window holds,
+    the standard deviation how much they change within it: a hand frozen in a realistic pose has
+    realistic means and zero deviation. A clip shorter than ``window`` is one window of all its
+    frames.
+    """
+    features = _as_array(frame_features)
+    _check_matrix(features, "frame_features")
+    stride = max(1, window // 2) if stride is None else stride
+    if window < 1 or stride < 1:
+        raise ValueError(f"window and stride must be positive, got {window} and {stride}.")
+    if features.shape[0] <= window:
+        windows = features[None]
+    else:
+        starts = np.arange(0, features.shape[0] - window + 1, stride)
+        windows = features[starts[:, None] + np.arange(window)]  # (windows, window, dim)
+    return np.concatenate((windows.mean(axis=1), windows.std(axis=1)), axis=-1)

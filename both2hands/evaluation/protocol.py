@@ -2,19 +2,29 @@
 
 One replication draws a description for every evaluated clip, generates the three rows of
 ``generation.GENERATED_ROWS`` for those (body, text) conditions in one sampling run, and scores
-each row and the ground truth (``real``) with the trained evaluator:
+each row, the ground truth (``real``) and the reference rows with the trained evaluator:
 
 - text-to-motion metrics (Guo et al. 2022; BOTH2Hands §5): R-precision top-1/2/3 in batches of
   32, FID against the reference motion, MM-Dist, Diversity (300 pairs), MultiModality (its own
   generation: several samples of the same conditions);
 - bilateral metrics (Qi et al. 2023): L2 and MPJRE against each clip's own ground truth, FHD
   against the reference hands, Diversity of hand-autoencoder features (500 pairs);
-- gesture accuracy on the shapes the texts request (``shape_requests``).
+- gesture accuracy on the shapes the texts request (``shape_requests``);
+- motion over time (``motion_quality``): the jerk ratio and mean angular acceleration of the hand
+  joints, the Wasserstein distance of their angular speeds to the ground truth's, and a windowed
+  FHD of hand-autoencoder codes pooled over short windows (``metrics.window_features``).
+
+Reference rows (``REFERENCE_ROWS``) are scored exactly like the model's: ``wrong_text`` (the
+blended output for another clip's text, same noise) and four hand-made ones that no model
+should beat (``references``): ``static_template``, ``snapped``, ``most_common_shape`` and
+``mean_pose``.
 
 The reference distribution of FID and FHD is the ground truth of the dataset's splits other than
 ``train`` and the evaluated split: independent draws of the same generator that neither the
 model nor the evaluator trained on, so the ``real`` row shows the metric's floor at this sample
-size. Each metric is reported as the mean over replications ± the 95 % CI half-width.
+size. Each metric is reported as the mean over replications ± the half-width of its Student-t
+95 % interval; the paper's claim that the blended output beats each branch is checked on the
+per-replication differences (``ProtocolResult.differences``).
 """
 
 from __future__ import annotations
@@ -23,7 +33,7 @@ import json
 import os
 import time
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -35,6 +45,8 @@ from both2hands.config import check_guidance, check_precision
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
 from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
 from both2hands.evaluation.metrics import (
+    FHD_WINDOW,
+    FHD_WINDOW_STRIDE,
     GaussianStats,
     compact_pairs,
     diversity,
@@ -45,8 +57,18 @@ from both2hands.evaluation.metrics import (
     multimodality_of_pairs,
     multimodality_pairs,
     r_precision,
+    window_features,
 )
+from both2hands.evaluation.motion_quality import AngularMotion, angular_motion, time_scores
 from both2hands.evaluation.pose_metrics import hand_pose_l2, mpjre_6d_scaled, mpjre_degrees
+from both2hands.evaluation.references import (
+    constant_shape_hands,
+    mean_hand_pose,
+    mean_pose_hands,
+    most_common_requested_shape,
+    snapped_hands,
+    static_template_hands,
+)
 from both2hands.evaluation.shape_requests import (
     ShapeRequest,
     requested_shape_accuracy,
@@ -58,16 +80,40 @@ from both2hands.motion import Motion
 if TYPE_CHECKING:
     from both2hands.text import TextEncoder
 
-__all__ = ["METRICS", "ROWS", "ProtocolConfig", "ProtocolResult", "format_table", "run_protocol"]
+__all__ = [
+    "CLAIM_BASELINES",
+    "METRICS",
+    "REFERENCE_ROWS",
+    "ROWS",
+    "ProtocolConfig",
+    "ProtocolResult",
+    "format_table",
+    "run_protocol",
+]
 
-ROWS = ("real", *GENERATED_ROWS)
+REFERENCE_ROWS = ("wrong_text", "static_template", "snapped", "most_common_shape", "mean_pose")
+"""Rows that show what the metrics give hands that ignore the text, the body or time."""
+ROWS = ("real", *GENERATED_ROWS, *REFERENCE_ROWS)
+_FIXED_REFERENCES = ("static_template", "snapped", "most_common_shape", "mean_pose")
+"""Reference rows whose hands are the same in every replication: built and scored once."""
+CLAIM_BASELINES = ("text_branch", "body_branch")
+"""The paper's claim: the blended row (``both2hands``) beats each of these."""
 _MM_SAMPLES_PER_CHUNK = 300  # MultiModality samples generated and embedded at a time
 METRICS = (
     "r_precision_top1", "r_precision_top2", "r_precision_top3", "fid", "mm_dist", "diversity",
     "multimodality", "l2", "fhd", "mpjre_deg", "gesture_accuracy", "mpjre_6d_x57", "fhd_diversity",
+    "jerk_ratio", "angular_acceleration_deg", "speed_wasserstein_deg", "windowed_fhd",
 )  # fmt: skip
-"""Reported per row: the eleven of results.json's schema, then the literature's 6D MPJRE and
-the bilateral paper's Diversity."""
+"""Reported per row: the eleven of results.json's first schema, the literature's 6D MPJRE, the
+bilateral paper's Diversity, then motion over time: jerk ratio, mean angular acceleration
+(degrees/frame²), angular-speed Wasserstein distance (degrees/frame) and windowed FHD."""
+_HIGHER_IS_BETTER = frozenset(
+    {"r_precision_top1", "r_precision_top2", "r_precision_top3", "gesture_accuracy"}
+)
+_LOWER_IS_BETTER = frozenset(
+    {"fid", "mm_dist", "l2", "fhd", "mpjre_deg", "mpjre_6d_x57", "speed_wasserstein_deg",
+     "windowed_fhd"}
+)  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -84,9 +130,13 @@ class ProtocolConfig:
         mm_conditions, mm_samples, mm_pairs: MultiModality (Guo et al.: 100 conditions × 30
             samples, 10 pairs per condition).
         mm_replications: how many of the replications also measure MultiModality (None: all,
-            as Guo et al.; 0: none). Default 2: even generating only the samples its pairs
-            compare (about 15 of the 30 per condition), it costs about 3.5 minutes per
-            replication on the 2-core CPU, 3.5 times a replication of everything else.
+            as Guo et al.; 0: none). Default 5, enough for a t interval worth reading: even
+            generating only the samples its pairs compare (about 15 of the 30 per condition),
+            it costs about 3.5 minutes per replication on the 2-core CPU.
+        fhd_window, fhd_window_stride: the windows of the windowed FHD, in frames (32 frames,
+            about a second at 30 fps, every 16).
+        wrong_text: score the ``wrong_text`` row (a second sampling run per replication, with
+            each clip's text replaced by another clip's); False leaves it undefined.
         sampler, num_steps, guidance, blend_passes, precision: generation, as
             ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.
@@ -101,7 +151,10 @@ class ProtocolConfig:
     mm_conditions: int = 100
     mm_samples: int = 30
     mm_pairs: int = 10
-    mm_replications: int | None = 2
+    mm_replications: int | None = 5
+    fhd_window: int = FHD_WINDOW
+    fhd_window_stride: int = FHD_WINDOW_STRIDE
+    wrong_text: bool = True
     sampler: str = "dpm"
     num_steps: int | None = None
     guidance: float | None = None
@@ -126,10 +179,22 @@ class ProtocolConfig:
             raise ValueError(
                 f"mm_replications must be 0 (no MultiModality) or more, got {self.mm_replications}."
             )
+        if self.fhd_window < 2 or self.fhd_window_stride < 1:
+            raise ValueError(
+                "the windowed FHD needs fhd_window >= 2 and fhd_window_stride >= 1, got "
+                f"{self.fhd_window} and {self.fhd_window_stride}."
+            )
+
+    @property
+    def multimodality_replications(self) -> int:
+        """Return how many replications measure MultiModality."""
+        if self.mm_replications is None:
+            return self.replications
+        return min(self.mm_replications, self.replications)
 
     def quick(self) -> ProtocolConfig:
-        """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 once
-        (not at all with ``mm_replications=0``)."""
+        """Return the ``--quick`` variant: 64 clips, 3 replications, MultiModality 16 × 8 in the
+        first replication only, so without an interval (not at all with ``mm_replications=0``)."""
         return replace(
             self,
             max_clips=64,
@@ -140,23 +205,47 @@ class ProtocolConfig:
         )
 
 
+Entry = dict[str, float | None]
+
+
 @dataclass(frozen=True)
 class ProtocolResult:
-    """The measured table: ``rows[row][metric] = {"mean": x, "ci95": y}`` (None where undefined)."""
+    """The measured table: ``rows[row][metric] = {"mean": x, "ci95": y}`` (None where undefined).
 
-    rows: dict[str, dict[str, dict[str, float | None]]]
+    ``differences[baseline][metric]`` is the blended row minus ``baseline`` (a row of
+    ``CLAIM_BASELINES``), per replication: ``{"mean", "ci95", "verdict"}``, the verdict one of
+    ``better``, ``worse`` (metrics with a direction), ``higher``, ``lower``, ``within noise``
+    (the interval contains zero), ``one replication`` (no interval) or ``not measured``.
+    """
+
+    rows: dict[str, dict[str, Entry]]
     config: ProtocolConfig
     info: dict[str, Any]
+    differences: dict[str, dict[str, dict[str, Any]]] = field(default_factory=dict)
 
     def to_json(self) -> dict[str, Any]:
         """Return the JSON document of ``results.json``."""
-        return {"rows": self.rows, "config": asdict(self.config), **self.info}
+        return {
+            "rows": self.rows,
+            "paired_differences": self.differences,
+            "config": asdict(self.config),
+            **self.info,
+        }
 
 
 @dataclass(frozen=True)
 class _Reference:
     motion: GaussianStats
     hands: GaussianStats
+    windows: GaussianStats  # window_features of the hand-autoencoder codes
+
+
+@dataclass(frozen=True)
+class _Truth:
+    """What the time metrics compare every row with: the evaluated clips' own ground truth."""
+
+    rotations: torch.Tensor  # (total frames, 30, 3, 3) local hand rotations (L2, MPJRE)
+    motion: AngularMotion  # joint angular speeds and mean acceleration (time scores)
 
 
 @dataclass(frozen=True)
@@ -166,82 +255,113 @@ class _Row:
 
     motion: torch.Tensor  # (clips, embed_dim) unit motion embeddings
     hand_means: torch.Tensor  # (clips, 2 * autoencoder_latent) FHD features averaged over frames
-    paired: dict[str, float]  # fid, l2, fhd, mpjre_deg, gesture_accuracy, mpjre_6d_x57
+    paired: dict[str, float]  # fid, l2, fhd, mpjre_deg, gesture_accuracy, ..., windowed_fhd
+
+
+@dataclass(frozen=True)
+class _Scorer:
+    """Scores hands put on the evaluated clips' bodies (``row``)."""
+
+    evaluator: HandMotionEvaluator
+    reference: _Reference
+    clips: list[Motion]
+    requests: list[ShapeRequest]
+    truth: _Truth
+    window: int
+    stride: int
+
+    def row(self, hand_poses: list[np.ndarray]) -> _Row:
+        """Return the ``_Row`` of hands ``(frames, 30, 3)``, one per clip, on the clips' bodies."""
+        evaluator, reference, truth = self.evaluator, self.reference, self.truth
+        motions = [clip.with_hands(pose) for clip, pose in zip(self.clips, hand_poses, strict=True)]
+        features = evaluator.features(motions)
+        rotations = _rotations(hand_poses)
+        motion = evaluator.embed_features([f.retrieval for f in features])
+        hands = [evaluator.hand_features(f.hands_local) for f in features]
+        windows = np.concatenate([window_features(h, self.window, self.stride) for h in hands])
+        paired = {
+            "fid": frechet_distance(gaussian_stats(motion), reference.motion),
+            "l2": hand_pose_l2(rotations, truth.rotations),
+            "fhd": frechet_distance(gaussian_stats(torch.cat(hands)), reference.hands),
+            "mpjre_deg": mpjre_degrees(rotations, truth.rotations),
+            "gesture_accuracy": requested_shape_accuracy(hand_poses, self.requests),
+            "mpjre_6d_x57": mpjre_6d_scaled(rotations, truth.rotations),
+            **time_scores(hand_poses, truth.motion),
+            "windowed_fhd": frechet_distance(gaussian_stats(windows), reference.windows),
+        }
+        return _Row(motion, torch.stack([h.mean(0) for h in hands]), paired)
 
 
 @dataclass(frozen=True)
 class _Split:
     clips: list[Motion]
     requests: list[ShapeRequest]
-    rotations: torch.Tensor  # (total frames, 30, 3, 3) ground-truth local hand rotations
+    scorer: _Scorer
     real: _Row  # scored once: the ground truth is the same in every replication
+    references: dict[str, _Row]  # the _FIXED_REFERENCES, scored once
+    most_common_shape: str  # the train split's commonest requested shape
 
 
 def _load_split(
     folder: Path,
-    split: str,
-    max_clips: int | None,
     evaluator: HandMotionEvaluator,
     reference: _Reference,
+    config: ProtocolConfig,
 ) -> _Split:
     from both2hands.motion.synthetic.store import read_split
 
-    data = read_split(folder, split)
-    count = len(data.records) if max_clips is None else min(max_clips, len(data.records))
-    clips = [data.clip(k, f"{folder}#{data.records[k]['index']}") for k in range(count)]
-    requests = shape_requests(data.records[:count], clips)
+    data = read_split(folder, config.split)
+    records = data.records[: config.max_clips]
+    clips = [data.clip(k, f"{folder}#{record['index']}") for k, record in enumerate(records)]
+    requests = shape_requests(records, clips)
     hand_poses = [clip.hand_pose for clip in clips]
-    rotations = _rotations(hand_poses)
-    real = _row(evaluator, reference, clips, hand_poses, requests, rotations)
-    return _Split(clips=clips, requests=requests, rotations=rotations, real=real)
+    truth = _Truth(_rotations(hand_poses), angular_motion(hand_poses))
+    scorer = _Scorer(
+        evaluator, reference, clips, requests, truth, config.fhd_window, config.fhd_window_stride
+    )
+    train = read_split(folder, "train")
+    shape = most_common_requested_shape(train.records)
+    hands = {
+        "static_template": static_template_hands(records, clips),
+        "snapped": snapped_hands(clips),
+        "most_common_shape": constant_shape_hands(clips, shape),
+        "mean_pose": mean_pose_hands(clips, mean_hand_pose(train.arrays["hand_pose"])),
+    }
+    return _Split(
+        clips=clips,
+        requests=requests,
+        scorer=scorer,
+        real=scorer.row(hand_poses),
+        references={row: scorer.row(hands[row]) for row in _FIXED_REFERENCES},
+        most_common_shape=shape,
+    )
 
 
 def _rotations(hand_poses: list[np.ndarray]) -> torch.Tensor:
     return axis_angle_to_matrix(torch.from_numpy(np.concatenate(hand_poses)))
 
 
-def _row(
-    evaluator: HandMotionEvaluator,
-    reference: _Reference,
-    clips: list[Motion],
-    hand_poses: list[np.ndarray],
-    requests: list[ShapeRequest],
-    target_rotations: torch.Tensor,
-) -> _Row:
-    """Return the ``_Row`` of hands ``(frames, 30, 3)`` put on each clip's body.
-
-    ``target_rotations`` are the clips' ground-truth local hand rotations (L2, MPJRE).
-    """
-    motions = [clip.with_hands(pose) for clip, pose in zip(clips, hand_poses, strict=True)]
-    features = evaluator.features(motions)
-    rotations = _rotations(hand_poses)
-    motion = evaluator.embed_features([f.retrieval for f in features])
-    hands = [evaluator.hand_features(f.hands_local) for f in features]
-    paired = {
-        "fid": frechet_distance(gaussian_stats(motion), reference.motion),
-        "l2": hand_pose_l2(rotations, target_rotations),
-        "fhd": frechet_distance(gaussian_stats(torch.cat(hands)), reference.hands),
-        "mpjre_deg": mpjre_degrees(rotations, target_rotations),
-        "gesture_accuracy": requested_shape_accuracy(hand_poses, requests),
-        "mpjre_6d_x57": mpjre_6d_scaled(rotations, target_rotations),
-    }
-    return _Row(motion, torch.stack([h.mean(0) for h in hands]), paired)
-
-
 def _reference(
-    folder: Path, split: str, evaluator: HandMotionEvaluator
+    folder: Path, config: ProtocolConfig, evaluator: HandMotionEvaluator
 ) -> tuple[_Reference, list[str]]:
     from both2hands.motion.synthetic import read_manifest
     from both2hands.motion.synthetic.store import load_synthetic_split
 
+    split = config.split
     splits = [name for name in read_manifest(folder)["splits"] if name not in ("train", split)]
     clips = [clip for name in splits for clip in load_synthetic_split(folder, name)]
     if len(clips) < 2:
         raise ValueError(f"{folder}: no reference clips outside 'train' and {split!r} for FID/FHD.")
     features = evaluator.features(clips)
     motion = evaluator.embed_features([f.retrieval for f in features])
-    hands = torch.cat([evaluator.hand_features(f.hands_local) for f in features])
-    return _Reference(gaussian_stats(motion), gaussian_stats(hands)), splits
+    hands = [evaluator.hand_features(f.hands_local) for f in features]
+    windows = np.concatenate(
+        [window_features(h, config.fhd_window, config.fhd_window_stride) for h in hands]
+    )
+    reference = _Reference(
+        gaussian_stats(motion), gaussian_stats(torch.cat(hands)), gaussian_stats(windows)
+    )
+    return reference, splits
 
 
 @dataclass(frozen=True)
@@ -274,8 +394,8 @@ def _open(
         from both2hands.text import CachedTextEncoder, build_text_encoder
 
         model_text_encoder = CachedTextEncoder(build_text_encoder(model.config.text_encoder))
-    reference, reference_splits = _reference(folder, config.split, evaluator)
-    split = _load_split(folder, config.split, config.max_clips, evaluator, reference)
+    reference, reference_splits = _reference(folder, config, evaluator)
+    split = _load_split(folder, evaluator, reference, config)
     # Every text a replication can draw, encoded once: the model's input first, because a
     # shared cache keeps its sentence row for the evaluator as well.
     candidates = list(dict.fromkeys(text for clip in split.clips for text in clip.texts["hand"]))
@@ -316,15 +436,7 @@ def _score(
 
 def _generated_row(context: _Context, hand_poses: list[np.ndarray]) -> _Row:
     """Return the ``_Row`` of generated hands ``(frames, 30, 3)``, one per clip of the split."""
-    split = context.split
-    return _row(
-        context.evaluator,
-        context.reference,
-        split.clips,
-        hand_poses,
-        split.requests,
-        split.rotations,
-    )
+    return context.split.scorer.row(hand_poses)
 
 
 def _generate(
@@ -380,22 +492,44 @@ def _multimodality(
     }
 
 
+def _derangement(count: int, rng: np.random.Generator) -> np.ndarray:
+    """Return ``other`` ``(count,)``: a random permutation with ``other[k] != k`` for every k.
+
+    Built as one random cycle through all indices, so any count of at least 2 works at once.
+    """
+    if count < 2:
+        raise ValueError(f"wrong_text needs at least 2 clips to swap texts between, got {count}.")
+    order = rng.permutation(count)
+    other = np.empty(count, dtype=np.int64)
+    other[order] = np.roll(order, -1)
+    return other
+
+
 def _replicate(
     context: _Context, replication: int, with_multimodality: bool
 ) -> dict[str, dict[str, float]]:
     """Return one replication's scores ``{row: {metric: value}}``."""
-    config, clips = context.config, context.split.clips
+    config, split = context.config, context.split
+    clips = split.clips
     rng = np.random.default_rng([config.seed, replication])
     texts = [clip.texts["hand"][rng.integers(len(clip.texts["hand"]))] for clip in clips]
     text_embeddings = context.evaluator.embed_texts(texts)
-    generated = _generate(context, texts, np.arange(len(clips)), 1, int(rng.integers(2**31)))
-    rows = {"real": context.split.real}
+    everyone = np.arange(len(clips))
+    noise_seed = int(rng.integers(2**31))
+    generated = _generate(context, texts, everyone, 1, noise_seed)
+    rows = {"real": split.real}
     rows.update(
         {
             row: _generated_row(context, [poses[0] for poses in generated[row]])
             for row in GENERATED_ROWS
         }
     )
+    if config.wrong_text:
+        # Its own stream, so the other rows draw what they drew before this row existed.
+        other = _derangement(len(clips), np.random.default_rng([config.seed, replication, 2]))
+        wrong = _generate(context, [texts[k] for k in other], everyone, 1, noise_seed)
+        rows["wrong_text"] = _generated_row(context, [poses[0] for poses in wrong["both2hands"]])
+    rows.update(split.references)
     scores = {
         row: _score(context, scored, text_embeddings, [config.seed, replication, 1])
         for row, scored in rows.items()
@@ -406,17 +540,52 @@ def _replicate(
     return scores
 
 
-def _summarise(
-    values: list[dict[str, dict[str, float]]],
-) -> dict[str, dict[str, dict[str, float | None]]]:
-    rows: dict[str, dict[str, dict[str, float | None]]] = {}
+def _summarise(values: list[dict[str, dict[str, float]]]) -> dict[str, dict[str, Entry]]:
+    rows: dict[str, dict[str, Entry]] = {}
     for row in ROWS:
         rows[row] = {}
         for metric in METRICS:
-            samples = [scores[row][metric] for scores in values if metric in scores[row]]
+            samples = [s[row][metric] for s in values if row in s and metric in s[row]]
             mean, ci95 = mean_ci95(samples) if samples else (None, None)
             rows[row][metric] = {"mean": mean, "ci95": ci95}
     return rows
+
+
+def _verdict(metric: str, mean: float, ci95: float | None) -> str:
+    """Return what a difference (blended minus a baseline) with its interval says."""
+    if ci95 is None:
+        return "one replication"
+    if abs(mean) <= ci95:
+        return "within noise"
+    if metric in _HIGHER_IS_BETTER:
+        return "better" if mean > 0 else "worse"
+    if metric in _LOWER_IS_BETTER:
+        return "better" if mean < 0 else "worse"
+    return "higher" if mean > 0 else "lower"
+
+
+def _paired_differences(
+    values: list[dict[str, dict[str, float]]],
+) -> dict[str, dict[str, dict[str, Any]]]:
+    """Return ``{baseline: {metric: {"mean", "ci95", "verdict"}}}`` of the blended row minus
+    each of ``CLAIM_BASELINES``, replication by replication (the rows of a replication share
+    their noise, texts, batches and pairs, so the paired interval is the narrow one)."""
+    differences: dict[str, dict[str, dict[str, Any]]] = {}
+    for baseline in CLAIM_BASELINES:
+        differences[baseline] = {}
+        for metric in METRICS:
+            samples = [
+                s["both2hands"][metric] - s[baseline][metric]
+                for s in values
+                if metric in s["both2hands"] and metric in s[baseline]
+            ]
+            if not samples:
+                entry = {"mean": None, "ci95": None, "verdict": "not measured"}
+            else:
+                mean, ci95 = mean_ci95(samples)
+                entry = {"mean": mean, "ci95": ci95, "verdict": _verdict(metric, mean, ci95)}
+            differences[baseline][metric] = entry
+    return differences
 
 
 def run_protocol(
@@ -451,13 +620,11 @@ def run_protocol(
     context = _open(checkpoint, data_dir, evaluator_dir, config)
     config = context.config  # with the model's guidance filled in
     setup_seconds = time.perf_counter() - started
-    mm_replications = (
-        config.replications if config.mm_replications is None else config.mm_replications
-    )
     values, replication_seconds = [], []
     for replication in range(config.replications):
         clock = time.perf_counter()
-        values.append(_replicate(context, replication, replication < mm_replications))
+        with_multimodality = replication < config.multimodality_replications
+        values.append(_replicate(context, replication, with_multimodality))
         replication_seconds.append(round(time.perf_counter() - clock, 1))
         elapsed = time.perf_counter() - started
         say(f"replication {replication + 1}/{config.replications} done ({elapsed:.0f} s)")
@@ -468,14 +635,19 @@ def run_protocol(
             "checkpoint": str(checkpoint),
             "data": str(data_dir),
             "evaluator": str(evaluator_dir or DEFAULT_EVALUATOR_PATH),
+            "quick": quick,
             "clips": len(context.split.clips),
             "shape_requests": len(context.split.requests),
             "reference_splits": context.reference_splits,
+            "most_common_shape": context.split.most_common_shape,
+            "mm_replications_run": config.multimodality_replications,
+            "interval": "Student t, 95 %, over replications",
             "seconds": round(time.perf_counter() - started, 1),
             "setup_seconds": round(setup_seconds, 1),
             "replication_seconds": replication_seconds,
             "threads": torch.get_num_threads(),
         },
+        differences=_paired_differences(values),
     )
     say(format_table(result))
     if out is not None:
@@ -495,31 +667,76 @@ _COLUMNS = (
     ("FID", "fid"), ("MM-Dist", "mm_dist"), ("Div", "diversity"), ("MModality", "multimodality"),
     ("L2", "l2"), ("FHD", "fhd"), ("MPJRE°", "mpjre_deg"), ("Gesture", "gesture_accuracy"),
 )  # fmt: skip
+_TIME_COLUMNS = (
+    ("FHD", "fhd"), ("wFHD", "windowed_fhd"), ("Jerk×", "jerk_ratio"),
+    ("Accel°/f²", "angular_acceleration_deg"), ("SpeedW°/f", "speed_wasserstein_deg"),
+)  # fmt: skip
 _LABELS = {
     "real": "Real",
     "text_branch": "Text branch only",
     "body_branch": "Body branch only",
     "both2hands": "BOTH2Hands",
+    "wrong_text": "BOTH2Hands, wrong text",
+    "static_template": "Static template",
+    "snapped": "Snapped to templates",
+    "most_common_shape": "Most common shape",
+    "mean_pose": "Mean pose",
 }
+_CLAIM_LABELS = {"text_branch": "− text branch", "body_branch": "− body branch"}
+
+
+def _cell(entry: Entry) -> str:
+    if entry["mean"] is None:
+        return "-"
+    if entry["ci95"] is None:
+        return f"{entry['mean']:.3f}"
+    return f"{entry['mean']:.3f}±{entry['ci95']:.3f}"
+
+
+def _aligned(table: list[list[str]]) -> list[str]:
+    widths = [max(len(line[column]) for line in table) for column in range(len(table[0]))]
+    return [
+        "  ".join(text.ljust(width) for text, width in zip(line, widths, strict=True)).rstrip()
+        for line in table
+    ]
+
+
+def _label(result: ProtocolResult, row: str) -> str:
+    shape = result.info.get("most_common_shape")
+    if row == "most_common_shape" and shape:
+        return f"{_LABELS[row]} ({shape})"
+    return _LABELS[row]
+
+
+def _rows_table(result: ProtocolResult, columns: tuple[tuple[str, str], ...]) -> list[str]:
+    table = [["", *[name for name, _ in columns]]]
+    table += [
+        [_label(result, row), *[_cell(result.rows[row][key]) for _, key in columns]] for row in ROWS
+    ]
+    return _aligned(table)
+
+
+def _claims_table(result: ProtocolResult) -> list[str]:
+    def cell(entry: dict[str, Any]) -> str:
+        if entry["mean"] is None:
+            return "-"
+        interval = "" if entry["ci95"] is None else f"±{entry['ci95']:.3f}"
+        return f"{entry['mean']:+.3f}{interval} {entry['verdict']}"
+
+    arrows = {**dict.fromkeys(_HIGHER_IS_BETTER, " ↑"), **dict.fromkeys(_LOWER_IS_BETTER, " ↓")}
+    baselines = list(result.differences)
+    table = [["", *[_CLAIM_LABELS[b] for b in baselines]]]
+    seen = dict.fromkeys([*_COLUMNS, *_TIME_COLUMNS])  # FHD once
+    for name, key in seen:
+        table.append(
+            [name + arrows.get(key, ""), *[cell(result.differences[b][key]) for b in baselines]]
+        )
+    return _aligned(table)
 
 
 def format_table(result: ProtocolResult) -> str:
-    """Return the paper-style table of a result (mean±CI; '-' where undefined)."""
-
-    def cell(entry: dict[str, float | None]) -> str:
-        if entry["mean"] is None:
-            return "-"
-        if entry["ci95"] is None:
-            return f"{entry['mean']:.3f}"
-        return f"{entry['mean']:.3f}±{entry['ci95']:.3f}"
-
-    table = [["", *[name for name, _ in _COLUMNS]]]
-    table += [[_LABELS[row], *[cell(result.rows[row][key]) for _, key in _COLUMNS]] for row in ROWS]
-    widths = [max(len(line[column]) for line in table) for column in range(len(table[0]))]
-    lines = [
-        "  ".join(text.ljust(width) for text, width in zip(line, widths, strict=True))
-        for line in table
-    ]
+    """Return the paper-style tables of a result (mean±CI; '-' where undefined): the papers'
+    metrics, motion over time, and the blended row minus each branch (the paper's claim)."""
     config = result.config
     header = (
         f"{config.split}: {result.info['clips']} clips, {config.replications} replications, "
@@ -527,4 +744,30 @@ def format_table(result: ProtocolResult) -> str:
         f"guidance {config.guidance:g}"
         + ("" if config.precision == "float32" else f", {config.precision}")
     )
-    return "\n".join([header, *lines])
+    mm_runs = config.multimodality_replications
+    if mm_runs == 0:
+        multimodality = "MultiModality not measured"
+    else:
+        multimodality = (
+            f"MultiModality in {mm_runs} of {config.replications} replications "
+            f"({config.mm_conditions} conditions × {config.mm_samples} samples)"
+            + (", no interval" if mm_runs == 1 else "")
+        )
+    note = f"± is the Student-t 95 % interval over replications; {multimodality}"
+    if result.info.get("quick"):
+        note += "; --quick: a smoke test, not paper figures"
+    time_title = (
+        "Motion over time (jerk ratio and angular speed against each clip's ground truth; "
+        f"FHD per frame, wFHD over {config.fhd_window}-frame windows every "
+        f"{config.fhd_window_stride}):"
+    )
+    lines = [header, note, *_rows_table(result, _COLUMNS), "", time_title]
+    lines += _rows_table(result, _TIME_COLUMNS)
+    if result.differences:
+        lines += [
+            "",
+            "The paper's claim that blending beats each branch: BOTH2Hands minus the branch, "
+            "paired by replication (↑/↓: higher/lower is better):",
+            *_claims_table(result),
+        ]
+    return "\n".join(lines)

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import torch
 
 from both2hands.geometry.kinematics import forward_kinematics, inverse_kinematics
-from both2hands.geometry.rotations import matrix_to_rot6d, rot6d_to_matrix
+from both2hands.geometry.rotations import matrix_to_axis_angle, matrix_to_rot6d, rot6d_to_matrix
 from both2hands.geometry.skeleton import (
     BODY_JOINTS,
     HAND_JOINTS,
@@ -36,6 +36,7 @@ __all__ = [
     "FEATURE_DIM",
     "MotionFeatures",
     "global_features",
+    "hand_pose_from_global",
     "local_hand_features",
     "motion_features",
     "project_hands",
@@ -141,3 +142,21 @@ def project_hands(
     root_translation = body_global[..., 0, :3] - offsets[0]
     full = global_features(local_rotations, skeleton, root_translation.expand(*batch_shape, 3))
     return full[..., HAND_JOINTS, :]
+
+
+def hand_pose_from_global(hands_global: torch.Tensor, body_global: torch.Tensor) -> torch.Tensor:
+    """Return the local hand axis-angle ``(samples, frames, 30, 3)`` (float64) of global hands.
+
+    Args:
+        hands_global: ``X`` ``(samples, frames, 30, 9)``; only the global rotations are used (FK of
+            the result recomputes the positions).
+        body_global: the physical ``C_B`` ``(frames, 22, 9)`` whose wrists the hand rotations are
+            made relative to.
+
+    The one conversion from generated global hands to SMPL-H joints 22–51 (left 15, right 15).
+    """
+    samples = hands_global.shape[0]
+    body_rotations = rot6d_to_matrix(body_global[..., 3:].double()).expand(samples, -1, -1, -1, -1)
+    hand_rotations = rot6d_to_matrix(hands_global[..., 3:].double())
+    full = torch.cat((body_rotations, hand_rotations), dim=-3)
+    return matrix_to_axis_angle(inverse_kinematics(full, PARENTS)[..., HAND_JOINTS, :, :])

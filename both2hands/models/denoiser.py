@@ -74,9 +74,10 @@ class DenoiserConfig:
     hand_text_layers: int = 0
     """Decoder layers of the per-hand text reader (0: none). Needs ``hand_tokens`` and
     ``text_tokens``."""
-    summary_loss: float = 0.0
-    """Weight of an auxiliary loss in stage 1: from its hand's code alone, a linear head predicts
-    each hand's mean local features over the window (0: none). Needs ``hand_text_layers``."""
+    summary_head: bool = False
+    """A linear head that predicts each hand's mean local features over the window from that
+    hand's code alone (``summarize``), for an auxiliary stage-1 loss whose weight is a training
+    option (``stage1.summary_loss`` of the recipe). Needs ``hand_text_layers``."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -98,9 +99,11 @@ class DenoiserConfig:
             self.hand_text_layers,
             {"hand_tokens": self.hand_tokens, "text_tokens": self.text_tokens},
         )
-        _check_dependent(
-            "summary_loss", self.summary_loss, {"hand_text_layers": self.hand_text_layers}
-        )
+        if self.summary_head and not self.hand_text_layers:
+            raise ValueError(
+                "summary_head reads the per-hand codes: it needs hand_text_layers > 0, got "
+                f"hand_text_layers={self.hand_text_layers}."
+            )
         if self.frames_per_token < 1:
             raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
         if self.hand_tokens and self.hand_joints % 2:
@@ -155,7 +158,7 @@ class HandDenoiser(nn.Module):
         if config.hand_text_layers:
             reader_layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.hand_reader = nn.TransformerDecoder(reader_layer, config.hand_text_layers)
-        if config.summary_loss:
+        if config.summary_head:
             joints_per_hand = config.hand_joints // 2
             self.summary_head = nn.Linear(config.latent_dim, joints_per_hand * config.feature_dim)
         if config.text_tokens:
@@ -281,9 +284,9 @@ class HandDenoiser(nn.Module):
 
     def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:
         """Return the summary head's prediction ``(batch, hand_joints, feature_dim)``: each hand's
-        mean local features over the window, read from its code alone (``summary_loss``)."""
-        if not self.config.summary_loss:
-            raise ValueError("This denoiser has no summary head (summary_loss is 0).")
+        mean local features over the window, read from its code alone (``summary_head``)."""
+        if not self.config.summary_head:
+            raise ValueError("This denoiser has no summary head (summary_head is false).")
         _, words = self._split_text(text)
         memory, memory_mask = self._memory(words, drop_text)
         summary = self.summary_head(self._hand_codes(memory, memory_mask))

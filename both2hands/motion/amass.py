@@ -16,7 +16,7 @@ import numpy as np
 
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
 from both2hands.motion.io import atomic_write
-from both2hands.motion.motion import POSES_DIM, Motion
+from both2hands.motion.motion import POSES_DIM, Motion, with_up_axis
 
 __all__ = ["FRAME_RATE_KEYS", "load_amass", "save_amass"]
 
@@ -25,8 +25,16 @@ _GENDERS = ("male", "female", "neutral")
 _CORE_KEYS = frozenset(("poses", "trans", "betas", "gender", *FRAME_RATE_KEYS))
 
 
-def load_amass(path: str | Path) -> Motion:
+AMASS_UP_AXIS = "z"
+"""AMASS files are Z-up by convention (this project's own example files are Y-up)."""
+
+
+def load_amass(path: str | Path, up_axis: str = "auto") -> Motion:
     """Return the motion stored in the AMASS SMPL+H ``.npz`` file at ``path``.
+
+    ``up_axis``: ``"auto"`` (default) reads it from the body itself (``Motion.detect_up_axis``),
+    ``"y"`` or ``"z"`` sets it. A detected axis that is not AMASS's convention (Z-up) is kept,
+    with a warning naming the file.
 
     Raises:
         MotionFormatError: naming the file and the key, for a file that is not an ``.npz``
@@ -45,7 +53,7 @@ def load_amass(path: str | Path) -> Motion:
     poses = checked_array(source, "poses", arrays["poses"], (None, POSES_DIM))
     trans = checked_array(source, "trans", arrays["trans"], (None, 3), frames=len(poses))
     betas = arrays.get("betas")
-    return Motion.from_poses(
+    motion = Motion.from_poses(
         poses,
         trans,
         fps=_frame_rate(source, arrays),
@@ -54,6 +62,7 @@ def load_amass(path: str | Path) -> Motion:
         extras={key: value for key, value in arrays.items() if key not in _CORE_KEYS},
         source=source,
     )
+    return with_up_axis(motion, up_axis, AMASS_UP_AXIS)
 
 
 def save_amass(path: str | Path, motion: Motion) -> None:

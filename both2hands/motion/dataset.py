@@ -17,6 +17,7 @@ import torch
 from torch.utils.data import Dataset
 
 from both2hands.motion.motion import Motion
+from both2hands.motion.windows import window_starts
 
 __all__ = ["MotionWindow", "MotionWindows", "WindowConfig", "collate_windows", "load_clips"]
 
@@ -100,16 +101,6 @@ class MotionWindow:
         return replace(
             self, **{k: v.to(device) for k, v in moved.items() if isinstance(v, torch.Tensor)}
         )
-
-
-def window_starts(frames: int, length: int, stride: int) -> list[int]:
-    """Return the window starts of a clip: every ``stride``, and one ending on its last frame."""
-    if frames <= length:
-        return [0]
-    starts = list(range(0, frames - length + 1, stride))
-    if starts[-1] + length < frames:
-        starts.append(frames - length)
-    return starts
 
 
 class MotionWindows(Dataset):

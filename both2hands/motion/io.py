@@ -20,7 +20,7 @@ from pathlib import Path
 from typing import BinaryIO
 
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
-from both2hands.motion.motion import Motion
+from both2hands.motion.motion import UP_AXIS_CHOICES, Motion, with_up_axis
 
 __all__ = ["atomic_write", "load_motion", "parse_motion_spec"]
 
@@ -61,23 +61,30 @@ def parse_motion_spec(spec: str | Path) -> tuple[Path, int | None]:
     return Path(path), int(index)
 
 
-def load_motion(spec: str | Path) -> Motion:
+def load_motion(spec: str | Path, up_axis: str = "auto") -> Motion:
     """Return the motion a spec names: ``FILE.npz``, ``FILE.p#INDEX`` or ``FOLDER#INDEX``.
+
+    ``up_axis``: ``"auto"`` reads it from the body (with a warning where it is not the format's
+    convention: Z-up for AMASS, Y-up for BOTH57M and synthetic clips), or ``"y"`` / ``"z"``.
 
     Raises:
         MotionFormatError: for an unknown suffix, a missing or out-of-range ``#INDEX``, or any
             problem the format's loader reports (``MotionFileNotFoundError`` if nothing is there).
     """
     path, index = parse_motion_spec(spec)
+    if up_axis not in UP_AXIS_CHOICES:
+        raise MotionFormatError(
+            f"up axis must be one of {', '.join(UP_AXIS_CHOICES)}, got {up_axis!r}."
+        )
     if path.is_dir():
-        return _load_synthetic(path, index)
+        return with_up_axis(_load_synthetic(path, index), up_axis, "y")
     if not path.exists():
         raise MotionFileNotFoundError(f"{path}: no such file or folder.")
     suffix = path.suffix.lower()
     if suffix == ".npz":
-        return _load_amass(path, index)
+        return _load_amass(path, index, up_axis)
     if suffix in _PICKLE_SUFFIXES:
-        return _load_both57m(path, index)
+        return with_up_axis(_load_both57m(path, index), up_axis, "y")
     raise MotionFormatError(
         f"{path}: unknown motion file type {suffix!r}; expected an AMASS .npz, a BOTH57M "
         ".p/.pkl with #INDEX, or a synthetic dataset folder with #INDEX."
@@ -85,12 +92,12 @@ def load_motion(spec: str | Path) -> Motion:
 
 
 # The format modules import ``atomic_write`` from here, so their loaders are imported on use.
-def _load_amass(path: Path, index: int | None) -> Motion:
+def _load_amass(path: Path, index: int | None, up_axis: str) -> Motion:
     from both2hands.motion.amass import load_amass
 
     if index is not None:
         raise MotionFormatError(f"{path}#{index}: an AMASS .npz holds one clip; remove '#{index}'.")
-    return load_amass(path)
+    return load_amass(path, up_axis)
 
 
 def _load_both57m(path: Path, index: int | None) -> Motion:

@@ -1,15 +1,30 @@
-"""The typed training configuration; a YAML recipe in ``configs/`` is loaded strictly into it."""
+"""The typed training configuration; a YAML recipe in ``configs/`` is loaded strictly into it.
+
+A recipe may start from another with ``base: PATH`` (relative to the file) and hold only what
+differs (``both2hands.config.read_config_mapping``). Recipes and run folders written before the
+two stages had their own sections are read in today's names (``upgrade_recipe``).
+"""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
-from both2hands.checkpoint import ModelConfig
-from both2hands.config import check_guidance, load_config_file
+from both2hands.checkpoint import ModelConfig, upgrade_model_config
+from both2hands.config import ConfigError, check_guidance, load_config_file
 
-__all__ = ["BlendLossConfig", "DataConfig", "OptimConfig", "TrainConfig", "load_train_config"]
+__all__ = [
+    "STAGE2_FIELDS",
+    "BlendLossConfig",
+    "DataConfig",
+    "OptimConfig",
+    "Stage1Config",
+    "Stage2Config",
+    "TrainConfig",
+    "load_train_config",
+    "upgrade_recipe",
+]
 
 
 @dataclass(frozen=True)
@@ -31,10 +46,6 @@ class DataConfig:
     ``f`` the label's frequency among the training frames (unlabelled frames weigh 1). Needs
     per-frame ``gesture_labels`` (the synthetic data has them). 0: uniform windows (the paper);
     1: every shape equally often."""
-    mirror: bool = False
-    """Also train on every clip mirrored left–right, with ``left`` and ``right`` swapped in its
-    texts (``both2hands.motion.mirror_motion``; HumanML3D's augmentation): twice the windows, and
-    every sentence seen with its hands swapped."""
 
     def __post_init__(self) -> None:
         if self.balance_gestures < 0:
@@ -54,16 +65,15 @@ class OptimConfig:
     grad_clip: float = 1.0
     ema_decay: float = 0.995
     warmup_steps: int = 0
-    """Linear learning-rate warm-up at the start of each stage."""
-    lr_decay: Literal["constant", "cosine"] = "constant"
-    """The learning rate after the warm-up: ``"constant"`` (the paper), or ``"cosine"``, which
-    decays it to zero over the rest of each stage (``diffusers``' cosine schedule)."""
+    """Linear learning-rate warm-up at the start of each stage; the rate then stays at ``lr``."""
 
-    def __post_init__(self) -> None:
-        if self.lr_decay not in ("constant", "cosine"):
-            raise ValueError(
-                f"optim.lr_decay must be 'constant' or 'cosine', got {self.lr_decay!r}."
-            )
+
+def _check_temporal(section: str, velocity: float, acceleration: float) -> None:
+    if velocity < 0 or acceleration < 0:
+        raise ValueError(
+            f"{section}.velocity_loss and acceleration_loss must be non-negative, got "
+            f"{velocity} and {acceleration}."
+        )
 
 
 @dataclass(frozen=True)
@@ -78,6 +88,86 @@ class BlendLossConfig:
     mode: Literal["paper", "ground_truth"] = "paper"
     w_body: float = 0.8
     w_text: float = 0.2
+    velocity_loss: float = 0.0
+    """Weight of the L1 error of the output's frame-to-frame differences against the ground
+    truth's (``ground_truth`` mode; 0: none)."""
+    acceleration_loss: float = 0.0
+    """Weight of the same on second differences (0: none)."""
+
+    def __post_init__(self) -> None:
+        if self.mode not in ("paper", "ground_truth"):
+            raise ValueError(
+                f"blend_loss.mode must be 'paper' or 'ground_truth', got {self.mode!r}."
+            )
+        _check_temporal("blend_loss", self.velocity_loss, self.acceleration_loss)
+        if self.mode == "paper" and (self.velocity_loss or self.acceleration_loss):
+            raise ValueError(
+                "blend_loss.velocity_loss and acceleration_loss compare with the ground truth; "
+                "use them with blend_loss.mode: ground_truth."
+            )
+
+
+@dataclass(frozen=True)
+class Stage1Config:
+    """Stage 1: both denoisers trained jointly."""
+
+    steps: int = 1000
+    summary_loss: float = 0.0
+    """Weight of the text denoiser's auxiliary summary loss: the L1 error of its summary head
+    (``model.text_denoiser.summary_head``) against each hand's mean local features over the
+    window, on the samples whose text is not dropped (0: none)."""
+    velocity_loss: float = 0.0
+    """Weight of the L1 error of both denoisers' x0 frame-to-frame differences against the ground
+    truth's, as MDM's geometric losses (0: none)."""
+    acceleration_loss: float = 0.0
+    """Weight of the same on second differences (0: none)."""
+
+    def __post_init__(self) -> None:
+        _check_temporal("stage1", self.velocity_loss, self.acceleration_loss)
+        if self.steps < 0:
+            raise ValueError(f"stage1.steps must be non-negative, got {self.steps}.")
+        if self.summary_loss < 0:
+            raise ValueError(f"stage1.summary_loss must be non-negative, got {self.summary_loss}.")
+
+
+@dataclass(frozen=True)
+class Stage2Config:
+    """Stage 2: the blender trained on the frozen denoisers' outputs."""
+
+    steps: int = 500
+    inputs: Literal["single_step", "sampled"] = "single_step"
+    """What the blender trains on: ``"single_step"`` x0 predictions of the frozen denoisers from
+    noised ground truth at random timesteps (official code), or ``"sampled"``: the branches' full
+    samples, with the inference sampler, of ``windows`` training windows drawn once (what the
+    blender sees at inference; see ``both2hands.training.stage2_inputs``)."""
+    windows: int = 2048
+    """Training windows sampled for ``inputs: sampled``."""
+    guidance: float = 1.0
+    """Classifier-free guidance of the text branch when sampling those windows; the model's
+    ``guidance`` shows the blender the text-branch hands it will get at inference."""
+    sampler: str = "dpm"
+    """Sampler (``ddpm``, ``ddim``, ``dpm``) of ``inputs: sampled``, default steps."""
+
+    def __post_init__(self) -> None:
+        if self.steps < 0:
+            raise ValueError(f"stage2.steps must be non-negative, got {self.steps}.")
+        if self.inputs not in ("single_step", "sampled"):
+            raise ValueError(
+                f"stage2.inputs must be 'single_step' or 'sampled', got {self.inputs!r}."
+            )
+        if self.sampler not in ("ddpm", "ddim", "dpm"):
+            raise ValueError(
+                f"stage2.sampler must be 'ddpm', 'ddim' or 'dpm', got {self.sampler!r}."
+            )
+        check_guidance(self.guidance, "stage2.guidance")
+        if self.guidance != 1.0 and self.inputs != "sampled":
+            raise ValueError(
+                "stage2.guidance applies to stage2.inputs: sampled only (single-step inputs "
+                f"are not sampled); got stage2.guidance={self.guidance} with "
+                f"stage2.inputs={self.inputs!r}."
+            )
+        if self.windows < 1:
+            raise ValueError(f"stage2.windows must be positive, got {self.windows}.")
 
 
 @dataclass(frozen=True)
@@ -87,23 +177,9 @@ class TrainConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     data: DataConfig = field(default_factory=DataConfig)
     optim: OptimConfig = field(default_factory=OptimConfig)
+    stage1: Stage1Config = field(default_factory=Stage1Config)
+    stage2: Stage2Config = field(default_factory=Stage2Config)
     blend_loss: BlendLossConfig = field(default_factory=BlendLossConfig)
-    stage1_steps: int = 1000
-    """Steps training both denoisers jointly."""
-    stage2_steps: int = 500
-    """Steps training the blender on the frozen denoisers' outputs."""
-    stage2_inputs: Literal["single_step", "sampled"] = "single_step"
-    """What the blender trains on: ``"single_step"`` x0 predictions of the frozen denoisers from
-    noised ground truth at random timesteps (official code), or ``"sampled"``: the branches' full
-    samples, with the inference sampler, of ``stage2_windows`` training windows drawn once
-    (what the blender sees at inference; see ``both2hands.training.stage2_inputs``)."""
-    stage2_windows: int = 2048
-    """Training windows sampled for ``stage2_inputs: sampled``."""
-    stage2_guidance: float = 1.0
-    """Classifier-free guidance of the text branch when sampling those windows; the model's
-    ``guidance`` shows the blender the text-branch hands it will get at inference."""
-    stage2_sampler: str = "dpm"
-    """Sampler (``ddpm``, ``ddim``, ``dpm``) of ``stage2_inputs: sampled``, default steps."""
     seed: int = 0
     mixed_precision: Literal["no", "bf16"] = "no"
     log_every: int = 10
@@ -111,41 +187,108 @@ class TrainConfig:
     output_dir: str = "runs/both2hands"
 
     def __post_init__(self) -> None:
-        if self.stage1_steps < 0 or self.stage2_steps < 0:
-            raise ValueError("stage1_steps and stage2_steps must be non-negative.")
-        if self.stage2_inputs not in ("single_step", "sampled"):
-            raise ValueError(
-                f"stage2_inputs must be 'single_step' or 'sampled', got {self.stage2_inputs!r}."
-            )
-        if self.stage2_sampler not in ("ddpm", "ddim", "dpm"):
-            raise ValueError(
-                f"stage2_sampler must be 'ddpm', 'ddim' or 'dpm', got {self.stage2_sampler!r}."
-            )
-        check_guidance(self.stage2_guidance, "stage2_guidance")
-        if self.stage2_guidance != 1.0 and self.stage2_inputs != "sampled":
-            raise ValueError(
-                "stage2_guidance applies to stage2_inputs: sampled only (single-step inputs "
-                f"are not sampled); got stage2_guidance={self.stage2_guidance} with "
-                f"stage2_inputs={self.stage2_inputs!r}."
-            )
         if not self.model.hand_projection and self.blend_loss.mode == "paper":
             raise ValueError(
                 "model.hand_projection: false with blend_loss.mode: paper would pull the blended "
                 "global hands towards the text branch's local ones; use mode ground_truth."
             )
-        if self.stage2_windows < 1:
-            raise ValueError(f"stage2_windows must be positive, got {self.stage2_windows}.")
-        if self.blend_loss.mode not in ("paper", "ground_truth"):
+        head = self.model.text_denoiser.summary_head
+        if bool(self.stage1.summary_loss) != head:
             raise ValueError(
-                f"blend_loss.mode must be 'paper' or 'ground_truth', got {self.blend_loss.mode!r}."
+                "stage1.summary_loss trains model.text_denoiser.summary_head: set both (a positive "
+                "weight and summary_head: true) or neither; got "
+                f"stage1.summary_loss={self.stage1.summary_loss} with summary_head={head}."
             )
 
     @property
     def total_steps(self) -> int:
         """Return the number of optimisation steps over both stages."""
-        return self.stage1_steps + self.stage2_steps
+        return self.stage1.steps + self.stage2.steps
+
+
+STAGE2_FIELDS = (
+    "model.blender",
+    "model.hand_projection",
+    "model.guidance",
+    "model.clamp",
+    "blend_loss",
+    "stage2",
+)
+"""The recipe sections stage 1 never reads (the blender, its loss and inputs, sampling defaults).
+Two recipes that differ only in these, ``output_dir`` and logging share their stage 1
+(``both2hands train --init-from``)."""
+
+_RENAMED = {
+    "stage1_steps": ("stage1", "steps"),
+    "stage2_steps": ("stage2", "steps"),
+    "stage2_inputs": ("stage2", "inputs"),
+    "stage2_windows": ("stage2", "windows"),
+    "stage2_guidance": ("stage2", "guidance"),
+    "stage2_sampler": ("stage2", "sampler"),
+}
+_REMOVED = {
+    ("optim", "lr_decay"): (
+        "constant",
+        "the cosine decay was tried and not adopted (docs/results.md); the rate is constant "
+        "after the warm-up",
+    ),
+    ("data", "mirror"): (
+        False,
+        "training on mirrored clips was tried and not adopted (docs/results.md)",
+    ),
+}
+
+
+def upgrade_recipe(data: dict[str, Any], source: str) -> dict[str, Any]:
+    """Return a recipe mapping written in an earlier format in today's names.
+
+    The flat ``stage1_steps`` and ``stage2_*`` fields move into ``stage1:`` and ``stage2:``; the
+    summary-loss weight moves from ``model.text_denoiser.summary_loss`` to
+    ``stage1.summary_loss`` (the model keeps ``summary_head``); the removed ``optim.lr_decay``
+    and ``data.mirror`` are dropped where they hold their old default and refused otherwise, as
+    is a file that spells a field both ways.
+    """
+    data = dict(data)
+    for old, (section, name) in _RENAMED.items():
+        if old in data:
+            data[section] = _moved_into(data, section, name, data.pop(old), old, source)
+    model = data.get("model")
+    denoiser = model.get("text_denoiser") if isinstance(model, dict) else None
+    if isinstance(denoiser, dict) and "summary_loss" in denoiser:
+        weight = denoiser["summary_loss"]
+        data["stage1"] = _moved_into(
+            data, "stage1", "summary_loss", weight, "model.text_denoiser.summary_loss", source
+        )
+    if isinstance(model, dict):
+        data["model"] = upgrade_model_config(model)
+    for (section, name), (default, why) in _REMOVED.items():
+        values = data.get(section)
+        if isinstance(values, dict) and name in values:
+            if values[name] != default:
+                raise ConfigError(
+                    f"{source}: {section}.{name}: {values[name]!r} is no longer an option: {why}. "
+                    f"Remove the key."
+                )
+            data[section] = {key: value for key, value in values.items() if key != name}
+    return data
+
+
+def _moved_into(
+    data: dict[str, Any], section: str, name: str, value: Any, old: str, source: str
+) -> dict[str, Any]:
+    """Return ``data[section]`` with ``name: value`` added, the new place of the old key ``old``."""
+    values = data.get(section) or {}
+    if not isinstance(values, dict):
+        return values  # not a mapping: the strict loading names it
+    if name in values:
+        raise ConfigError(
+            f"{source}: both '{old}' and '{section}.{name}' are set; '{old}' is the old name of "
+            f"'{section}.{name}': keep only the new one."
+        )
+    return {**values, name: value}
 
 
 def load_train_config(path: str | Path) -> TrainConfig:
-    """Return the training config in a YAML/JSON file; unknown keys raise naming key and file."""
-    return load_config_file(TrainConfig, path)
+    """Return the training config in a YAML/JSON file, with its ``base:`` chain merged in;
+    unknown keys raise naming the key and the file that holds it."""
+    return load_config_file(TrainConfig, path, upgrade=upgrade_recipe)

@@ -14,7 +14,9 @@ import numpy as np
 import torch
 
 from both2hands.geometry import NormalizationStats, Skeleton
+from both2hands.geometry.frames import CanonicalFrame, canonical_frames, up_axis_rotation
 from both2hands.motion import Motion
+from both2hands.motion.windows import window_starts
 
 __all__ = ["FeatureBank", "FeatureBatch", "fit_feature_stats"]
 
@@ -41,13 +43,21 @@ class FeatureBatch:
         return FeatureBatch(*(getattr(self, name).to(device) for name in self.__dataclass_fields__))
 
 
+_FRAMED = ("body", "hands_global")  # the streams a change of frame moves (x_T is local)
+
+
 def _clip_features(motion: Motion, skeleton: Skeleton) -> dict[str, torch.Tensor]:
+    """Return the clip's features, its global ones turned Y-up when its file is not."""
     features = motion.features(skeleton, dtype=torch.float32)
-    return {
+    streams = {
         "body": features.body_global,
         "hands_global": features.hands_global,
         "hands_local": features.hands_local,
     }
+    if motion.up_axis != "y":
+        upright = CanonicalFrame(up_axis_rotation(motion.up_axis), torch.zeros(3))
+        streams.update({name: upright.apply(streams[name]) for name in _FRAMED})
+    return streams
 
 
 def fit_feature_stats(frames: dict[str, torch.Tensor]) -> dict[str, NormalizationStats]:
@@ -79,6 +89,7 @@ class FeatureBank:
         min_frames: int = 1,
         stats: dict[str, NormalizationStats] | None = None,
         text_kind: str = "hand",
+        frame: str = "world",
     ) -> None:
         if window < 1 or stride < 1:
             raise ValueError(f"window and stride must be positive, got {window} and {stride}.")
@@ -90,10 +101,11 @@ class FeatureBank:
         self.window = window
         self.texts: list[str] = []
         text_position: dict[str, int] = {}
+        if frame not in ("world", "canonical"):
+            raise ValueError(f"frame must be 'world' or 'canonical', got {frame!r}.")
+        self.frame = frame
         per_clip = [_clip_features(motion, skeleton) for motion in clips]
         raw = {name: torch.cat([clip[name] for clip in per_clip]) for name in STREAMS}
-        self.stats = stats if stats is not None else fit_feature_stats(raw)
-        self.frames = {name: self.stats[name].normalize(raw[name]) for name in STREAMS}
 
         starts, lengths, last_frames, text_rows, offset = [], [], [], [], 0
         for motion in clips:
@@ -108,11 +120,7 @@ class FeatureBank:
                     text_position[sentence] = len(self.texts)
                     self.texts.append(sentence)
                 ids.append(text_position[sentence])
-            last_start = max(motion.num_frames - window, 0)
-            clip_starts = list(range(0, last_start + 1, stride))
-            if clip_starts[-1] != last_start:
-                clip_starts.append(last_start)  # cover the clip's end
-            for start in clip_starts:
+            for start in window_starts(motion.num_frames, window, stride):
                 length = min(window, motion.num_frames - start)
                 starts.append(offset + start)
                 lengths.append(length)
@@ -124,6 +132,18 @@ class FeatureBank:
         width = max(len(row) for row in text_rows)
         self.text_ids = torch.tensor([row + [-1] * (width - len(row)) for row in text_rows])
         self.last_frames = torch.tensor(last_frames)
+        self._raw: dict[str, torch.Tensor] = {}
+        self.window_frames: CanonicalFrame | None = None
+        if frame == "canonical":
+            # Each window in its own canonical frame, set by its first frame (geometry.frames).
+            self._raw = {name: raw[name] for name in _FRAMED}
+            self.window_frames = canonical_frames(raw["body"][self.starts][:, None])
+        if stats is None:
+            stats = fit_feature_stats(raw) if frame == "world" else self._canonical_stats(raw)
+        self.stats = stats
+        self.frames = {
+            name: self.stats[name].normalize(raw[name]) for name in STREAMS if name not in self._raw
+        }
         labels = [motion.extras.get("gesture_labels") for motion in clips]
         self.gesture_labels = (
             torch.cat([torch.as_tensor(np.asarray(label), dtype=torch.long) for label in labels])
@@ -154,6 +174,42 @@ class FeatureBank:
     def __len__(self) -> int:
         return int(self.starts.numel())
 
+    def _gather(self, name: str, indices: torch.Tensor, frame_index: torch.Tensor) -> torch.Tensor:
+        """Return the stream ``name`` of windows ``indices``, normalised, in the model's frame."""
+        if name not in self._raw:
+            return self.frames[name][frame_index]
+        frames = CanonicalFrame(
+            self.window_frames.rotation[indices], self.window_frames.origin[indices]
+        )
+        return self.stats[name].normalize(frames.apply(self._raw[name][frame_index]))
+
+    def _canonical_stats(self, raw: dict[str, torch.Tensor]) -> dict[str, NormalizationStats]:
+        """Return statistics of every window's real frames in its canonical frame (x_T as is)."""
+        stats = {"hands_local": NormalizationStats.fit(raw["hands_local"], feature_dims=2)}
+        offsets = torch.arange(self.window)
+        sums: dict[str, list] = {name: [0, 0.0, 0.0] for name in _FRAMED}
+        for first in range(0, len(self), 256):
+            indices = torch.arange(first, min(first + 256, len(self)))
+            frame_index = torch.minimum(
+                self.starts[indices, None] + offsets, self.last_frames[indices, None]
+            )
+            real = offsets[None, :] < self.lengths[indices, None]
+            frames = CanonicalFrame(
+                self.window_frames.rotation[indices], self.window_frames.origin[indices]
+            )
+            for name in _FRAMED:
+                values = frames.apply(self._raw[name][frame_index])[real].double()
+                total = sums[name]
+                total[0] += values.shape[0]
+                total[1] = total[1] + values.sum(0)
+                total[2] = total[2] + (values * values).sum(0)
+        for name, (count, first_moment, second_moment) in sums.items():
+            mean = first_moment / count
+            spread = (second_moment / count - mean * mean).clamp_min(0).sqrt()
+            scale = torch.where(spread < 1e-6, torch.ones_like(spread), spread)
+            stats[name] = NormalizationStats(shift=mean.float(), scale=scale.float())
+        return stats
+
     def batch(
         self, indices: torch.Tensor, generator: torch.Generator | None = None
     ) -> FeatureBatch:
@@ -165,7 +221,7 @@ class FeatureBank:
         ids = self.text_ids[indices]
         counts = (ids >= 0).sum(1)
         choice = (torch.rand(len(indices), generator=generator) * counts).long()
-        streams = {name: self.frames[name][frame_index] for name in STREAMS}
+        streams = {name: self._gather(name, indices, frame_index) for name in STREAMS}
         return FeatureBatch(
             body=streams["body"],
             hands_global=streams["hands_global"],

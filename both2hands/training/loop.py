@@ -2,104 +2,127 @@
 
 Stage 1 trains the body-to-hand and text-to-hand denoisers jointly; stage 2 freezes them (their
 EMA weights) and trains the blender on their single-step x0 predictions (official code) or, with
-``stage2_inputs: sampled``, on their full samples of a fixed set of windows. One
+``stage2.inputs: sampled``, on their full samples of a fixed set of windows. One
 process on a CPU, or several through ``torchrun`` / ``accelerate launch``: each step draws one
 global batch from a generator seeded by ``(seed, step)`` and every process takes its share, so
 the run is the same whatever the number of processes, and a resumed run continues exactly where
-the interrupted one stopped.
+the interrupted one stopped. Stage 2 can also start from another run's stage 1 (``init_from``).
 
-Run folder::
+Run folder (``both2hands.training.run``), with::
 
-    config.yaml         the resolved TrainConfig
-    metrics.jsonl       one line per logged step
-    state/              accelerate state (weights, optimisers, EMA, RNG, step) for resume
+    state/              also the two EMAs (``ema_denoisers``, ``ema_blender``)
     model/              the exported model folder (EMA weights), what from_pretrained loads
-    stage2_inputs.safetensors   the sampled branch outputs (``stage2_inputs: sampled``)
+    stage2_inputs.safetensors   the sampled branch outputs (``stage2.inputs: sampled``)
 """
 
 from __future__ import annotations
 
 import json
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
+from functools import partial
 from pathlib import Path
+from typing import Any
 
 import torch
-import yaml
 from accelerate import Accelerator
-from diffusers.optimization import get_cosine_schedule_with_warmup
+from accelerate.checkpointing import load_accelerator_state
 from diffusers.training_utils import EMAModel
 from safetensors import safe_open
 from safetensors.torch import load_file, save_file
+from torch import nn
 from tqdm.auto import tqdm
 
 from both2hands.checkpoint import save_model_folder
-from both2hands.config import ConfigError, config_to_dict, load_config_file
+from both2hands.config import ConfigError
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
-from both2hands.motion import Motion, mirror_motion
-from both2hands.training.config import OptimConfig, TrainConfig
+from both2hands.motion import Motion
+from both2hands.training.config import (
+    STAGE2_FIELDS,
+    OptimConfig,
+    TrainConfig,
+    load_train_config,
+)
 from both2hands.training.data import FeatureBank
 from both2hands.training.objectives import NoiseDraw, Stage1Objective, Stage2Objective
+from both2hands.training.run import (
+    TrainingRun,
+    check_resume,
+    describe_changes,
+    read_progress,
+    seed_step,
+    step_generator,
+)
 from both2hands.training.stage2_inputs import SampledBranchOutputs, sample_branch_outputs
 
-__all__ = ["train"]
+__all__ = ["check_init_from", "train"]
 
 
 _EMA_FILES = ("ema_denoisers.safetensors", "ema_blender.safetensors")
-_PROGRESS_FILE = "progress.json"
-_FREE_ON_RESUME = ("output_dir", "log_every", "checkpoint_every", "stage2_steps")
-"""Recipe fields a resumed run may change; ``stage1_steps`` may change before stage 2 begins."""
+_FREE = ("output_dir", "log_every", "checkpoint_every")
+"""Recipe fields that change nothing a run computes."""
 
 
-def _flatten(data: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in data.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
+def _in_sections(key: str, sections: Sequence[str]) -> bool:
+    return any(key == section or key.startswith(f"{section}.") for section in sections)
 
 
-def _check_resume_recipe(config: TrainConfig, output: Path) -> None:
-    """Refuse to resume a saved run with a recipe that differs from the one it was saved with.
+def _may_change_on_resume(
+    key: str, saved: TrainConfig, config: TrainConfig, progress: dict[str, Any]
+) -> bool:
+    """Return whether a resume may change ``key``: output and logging, ``stage2.steps``, and
+    ``stage1.steps`` while the saved step is within stage 1 under both counts (a stage-1 run can
+    be extended, or cut short to where it is)."""
+    if key in (*_FREE, "stage2.steps"):
+        return True
+    return key == "stage1.steps" and progress["step"] <= min(
+        saved.stage1.steps, config.stage1.steps
+    )
 
-    Only ``_FREE_ON_RESUME`` may change, and ``stage1_steps`` while the saved step is within
-    stage 1 under both counts (a stage-1 run can be extended, or cut short to where it is).
+
+def check_init_from(source: str | Path, config: TrainConfig) -> int:
+    """Return the step at which ``source``'s saved state ends stage 1, after checking that a run
+    of ``config`` can start stage 2 from it.
+
+    ``source`` must be a run folder saved at the end of its stage 1 (``--stop-after`` its
+    ``stage1.steps``), trained with the same stage-1 recipe as ``config``: only the
+    ``STAGE2_FIELDS``, ``output_dir`` and logging may differ. Raises ``ConfigError`` naming the
+    folder and each differing stage-1 field.
     """
-    saved_file, progress = output / "config.yaml", output / "state" / _PROGRESS_FILE
-    if not (saved_file.is_file() and progress.is_file()):
-        return
-    saved = load_config_file(TrainConfig, saved_file)
-    step = int(json.loads(progress.read_text())["step"])
-    old, new = _flatten(config_to_dict(saved)), _flatten(config_to_dict(config))
-    changed = [
-        key
-        for key in sorted(old.keys() | new.keys())
-        if old.get(key) != new.get(key) and key not in _FREE_ON_RESUME
-    ]
-    if changed == ["stage1_steps"] and step <= min(saved.stage1_steps, config.stage1_steps):
-        return
-    if changed:
-        details = "; ".join(
-            f"{key}: {old.get(key)!r} saved, {new.get(key)!r} now" for key in changed
-        )
+    source = Path(source)
+    progress = read_progress(source)
+    if progress is None or not (source / "config.yaml").is_file():
         raise ConfigError(
-            f"{output}/state was saved at step {step} with a different recipe ({details}). "
-            "Train into a new output directory (--output-dir), or start this one afresh "
-            "(--no-resume)."
+            f"{source}: not a run folder with a saved state (no config.yaml and "
+            "state/progress.json); --init-from takes the output directory of a stage-1 run."
         )
+    saved = load_train_config(source / "config.yaml")
+    step = int(progress["step"])
+    if step != saved.stage1.steps:
+        raise ConfigError(
+            f"{source}/state is at step {step}, not at the end of its stage 1 (step "
+            f"{saved.stage1.steps}); save it there with `both2hands train --stop-after "
+            f"{saved.stage1.steps}`."
+        )
+    details = describe_changes(
+        saved, config, lambda key: _in_sections(key, (*STAGE2_FIELDS, *_FREE)), ("there", "here")
+    )
+    if details:
+        raise ConfigError(
+            f"{source} was trained with another stage-1 recipe ({details}); a run can start "
+            f"from it if the recipes differ only in {', '.join(STAGE2_FIELDS)}, output_dir and "
+            "logging."
+        )
+    return step
 
 
 def _lr_schedule(
-    optimizer: torch.optim.Optimizer, optim: OptimConfig, steps: int
+    optimizer: torch.optim.Optimizer, optim: OptimConfig
 ) -> torch.optim.lr_scheduler.LambdaLR:
-    """One stage's learning-rate schedule (``OptimConfig.warmup_steps`` and ``lr_decay``)."""
-    if optim.lr_decay == "cosine":
-        return get_cosine_schedule_with_warmup(optimizer, optim.warmup_steps, steps)
+    """One stage's learning-rate schedule: a linear warm-up over ``optim.warmup_steps``, then
+    constant."""
     warmup = max(optim.warmup_steps, 1)
     return torch.optim.lr_scheduler.LambdaLR(optimizer, lambda step: min(1.0, (step + 1) / warmup))
 
@@ -122,25 +145,6 @@ def _load_ema(ema: EMAModel, path: Path) -> None:
     ema.load_state_dict(state)
 
 
-def _save_state(
-    accelerator: Accelerator, state_dir: Path, emas: tuple[EMAModel, EMAModel], step: int
-) -> None:
-    """Save everything a resume needs; ``progress.json`` is written last and marks a complete save."""
-    accelerator.save_state(str(state_dir), safe_serialization=True)
-    if accelerator.is_main_process:
-        for ema, name in zip(emas, _EMA_FILES, strict=True):
-            _save_ema(ema, state_dir / name)
-        (state_dir / _PROGRESS_FILE).write_text(json.dumps({"step": step}))
-
-
-def _load_state(accelerator: Accelerator, state_dir: Path, emas: tuple[EMAModel, EMAModel]) -> int:
-    """Restore a saved run (accelerate loads with ``weights_only=True``); return its step."""
-    accelerator.load_state(str(state_dir))
-    for ema, name in zip(emas, _EMA_FILES, strict=True):
-        _load_ema(ema, state_dir / name)
-    return int(json.loads((state_dir / _PROGRESS_FILE).read_text())["step"])
-
-
 @dataclass
 class _Run:
     accelerator: Accelerator
@@ -152,11 +156,11 @@ class _Run:
     blender: CrossAttentionBlender
     diffusion: MotionDiffusion
     skeleton: Skeleton
-    output: Path
+    folder: TrainingRun
     window_weights: torch.Tensor | None = None
     """Sampling weight of each window (``data.balance_gestures``); None: uniform."""
     sampled: SampledBranchOutputs | None = None
-    """Stage-2 branch outputs (``stage2_inputs: sampled``), once built."""
+    """Stage-2 branch outputs (``stage2.inputs: sampled``), once built."""
 
 
 def _load_motions(config: TrainConfig) -> list[Motion]:
@@ -207,7 +211,7 @@ def _draw(
 def _global_draw(run: _Run, step: int, stage: int) -> tuple:
     """Return this process's share of the step's global batch, text inputs, noise and (with
     sampled stage-2 inputs) branch outputs."""
-    generator = torch.Generator().manual_seed(run.config.seed * 1_000_003 + step)
+    generator = step_generator(run.config.seed, step)
     sampled = run.sampled if stage == 2 else None
     size = run.config.optim.batch_size
     branches = None
@@ -239,18 +243,18 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
 
     The main process samples them (on the frozen EMA denoisers); the others load its file.
     """
-    config = run.config
-    path = run.output / "stage2_inputs.safetensors"
+    config, stage2 = run.config, run.config.stage2
+    path = run.folder.path / "stage2_inputs.safetensors"
     key = {
         "seed": config.seed,
-        "windows": config.stage2_windows,
-        "sampler": config.stage2_sampler,
-        "stage1_steps": config.stage1_steps,
+        "windows": stage2.windows,
+        "sampler": stage2.sampler,
+        "stage1_steps": config.stage1.steps,
         "bank_windows": len(run.bank),
     }
     # Only when not the defaults, so that sets saved before these options existed still match.
-    if config.stage2_guidance != 1.0:
-        key["guidance"] = config.stage2_guidance
+    if stage2.guidance != 1.0:
+        key["guidance"] = stage2.guidance
     if not config.model.hand_projection:
         key["hand_projection"] = False
     accelerator = run.accelerator
@@ -261,13 +265,13 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
             (run.body_denoiser, run.text_denoiser),
             run.diffusion,
             run.skeleton,
-            count=config.stage2_windows,
-            sampler=config.stage2_sampler,
+            count=stage2.windows,
+            sampler=stage2.sampler,
             num_steps=None,
             seed=config.seed * 1_000_003 + 2,
             device=accelerator.device,
             show_progress=show_progress,
-            guidance=config.stage2_guidance,
+            guidance=stage2.guidance,
             hand_projection=config.model.hand_projection,
         )
         sampled.save(path, key)
@@ -280,7 +284,7 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
 
 def _export(run: _Run, ema_denoisers: EMAModel, ema_blender: EMAModel, stage: int) -> None:
     """Write the model folder with EMA weights (the live weights are restored afterwards)."""
-    if not run.accelerator.is_main_process:
+    if not run.folder.is_main:
         return
     denoiser_params = [*run.body_denoiser.parameters(), *run.text_denoiser.parameters()]
     blender_params = list(run.blender.parameters())
@@ -291,7 +295,7 @@ def _export(run: _Run, ema_denoisers: EMAModel, ema_blender: EMAModel, stage: in
     ema_blender.copy_to(blender_params)
     try:
         save_model_folder(
-            run.output / "model",
+            run.folder.model_dir,
             run.config.model,
             {
                 "body_denoiser": run.body_denoiser,
@@ -315,12 +319,6 @@ def _freeze_denoisers(run: _Run, ema_denoisers: EMAModel) -> None:
         module.eval().requires_grad_(False)
 
 
-def _log(run: _Run, record: dict) -> None:
-    if run.accelerator.is_main_process:
-        with (run.output / "metrics.jsonl").open("a") as handle:
-            handle.write(json.dumps(record) + "\n")
-
-
 def _prepare_run(
     config: TrainConfig, motions: Sequence[Motion] | None, show_progress: bool
 ) -> _Run:
@@ -330,18 +328,17 @@ def _prepare_run(
         # The schedule counts optimisation steps of the global batch, whatever the process count.
         step_scheduler_with_optimizer=False,
     )
-    output = Path(config.output_dir)
-    if accelerator.is_main_process:
-        output.mkdir(parents=True, exist_ok=True)
-        (output / "config.yaml").write_text(yaml.safe_dump(config_to_dict(config), sort_keys=False))
     torch.manual_seed(config.seed)
     skeleton = Skeleton.default()
     if motions is None:
         motions = _load_motions(config)
-    if config.data.mirror:
-        motions = [*motions, *(mirror_motion(motion, skeleton) for motion in motions)]
     bank = FeatureBank(
-        motions, skeleton, config.model.window, config.data.stride, config.data.min_frames
+        motions,
+        skeleton,
+        config.model.window,
+        config.data.stride,
+        config.data.min_frames,
+        frame=config.model.frame,
     )
     text_table = _encode_texts(config, bank.texts, show_progress and accelerator.is_main_process)
     text_denoiser = HandDenoiser(config.model.text_denoiser)
@@ -357,9 +354,108 @@ def _prepare_run(
         blender=CrossAttentionBlender(config.model.blender),
         diffusion=MotionDiffusion(config.model.diffusion),
         skeleton=skeleton,
-        output=output,
+        folder=TrainingRun(config.output_dir, accelerator),
         window_weights=bank.window_weights(balance) if balance > 0 else None,
     )
+
+
+@dataclass
+class _Optimisation:
+    """What each stage optimises: (stage 1, stage 2) pairs, prepared by accelerate."""
+
+    objectives: tuple[nn.Module, nn.Module]
+    optimizers: tuple[torch.optim.Optimizer, torch.optim.Optimizer]
+    schedules: tuple[torch.optim.lr_scheduler.LambdaLR, torch.optim.lr_scheduler.LambdaLR]
+    emas: tuple[EMAModel, EMAModel]
+    params: tuple[list[nn.Parameter], list[nn.Parameter]]
+
+
+def _optimisation(run: _Run) -> _Optimisation:
+    config, optim = run.config, run.config.optim
+    stage1 = Stage1Objective(
+        run.body_denoiser,
+        run.text_denoiser,
+        run.diffusion,
+        config.stage1.summary_loss,
+        config.stage1.velocity_loss,
+        config.stage1.acceleration_loss,
+    )
+    stage2 = Stage2Objective(
+        run.blender,
+        (run.body_denoiser, run.text_denoiser),
+        run.diffusion,
+        run.bank.stats,
+        run.skeleton,
+        config.blend_loss,
+        hand_projection=config.model.hand_projection,
+    )
+    params = (
+        [*run.body_denoiser.parameters(), *run.text_denoiser.parameters()],
+        list(run.blender.parameters()),
+    )
+    optimizers = tuple(
+        torch.optim.AdamW(group, lr=optim.lr, weight_decay=optim.weight_decay) for group in params
+    )
+    emas = tuple(EMAModel(group, decay=optim.ema_decay) for group in params)
+    schedules = tuple(_lr_schedule(optimizer, optim) for optimizer in optimizers)
+    stage1, optimizer1, stage2, optimizer2, schedule1, schedule2 = run.accelerator.prepare(
+        stage1, *optimizers[:1], stage2, *optimizers[1:], *schedules
+    )
+    return _Optimisation(
+        (stage1, stage2), (optimizer1, optimizer2), (schedule1, schedule2), emas, params
+    )
+
+
+def _start_from_stage1(run: _Run, parts: _Optimisation, source: Path, step: int) -> None:
+    """Load ``source``'s stage-1 state (denoisers, their optimiser, schedule and EMA, RNG) and
+    its log up to ``step``; the blender and all of stage 2 keep this recipe's initialisation, as
+    a run of it from scratch has them at the end of stage 1."""
+    state = source / "state"
+    load_accelerator_state(
+        str(state),
+        [parts.objectives[0]],
+        [parts.optimizers[0]],
+        [parts.schedules[0]],
+        [],
+        run.accelerator.process_index,
+        map_location="cpu",
+    )
+    _load_ema(parts.emas[0], state / _EMA_FILES[0])
+    run.folder.truncate_log(step, source=source / "metrics.jsonl")
+
+
+def _save_emas(emas: tuple[EMAModel, EMAModel], state_dir: Path) -> None:
+    for ema, name in zip(emas, _EMA_FILES, strict=True):
+        _save_ema(ema, state_dir / name)
+
+
+def _load_emas(emas: tuple[EMAModel, EMAModel], state_dir: Path) -> None:
+    for ema, name in zip(emas, _EMA_FILES, strict=True):
+        _load_ema(ema, state_dir / name)
+
+
+def _train_step(run: _Run, parts: _Optimisation, step: int, stage: int) -> dict[str, torch.Tensor]:
+    """Run one optimisation step of ``stage``; return its losses (this process's batch)."""
+    accelerator, index = run.accelerator, stage - 1
+    objective, optimizer = parts.objectives[index], parts.optimizers[index]
+    objective.train()
+    if stage == 2:
+        run.body_denoiser.eval()
+        run.text_denoiser.eval()
+    batch, text, draw, branches = _global_draw(run, step, stage)
+    with accelerator.autocast():
+        if branches is None:
+            losses = objective(batch, text, draw)
+        else:
+            losses = objective(batch, text, draw, branch_outputs=branches)
+    accelerator.backward(losses["loss"])
+    if run.config.optim.grad_clip:
+        accelerator.clip_grad_norm_(parts.params[index], run.config.optim.grad_clip)
+    optimizer.step()
+    parts.schedules[index].step()
+    optimizer.zero_grad(set_to_none=True)
+    parts.emas[index].step(parts.params[index])
+    return losses
 
 
 def train(
@@ -368,6 +464,7 @@ def train(
     resume: bool = True,
     show_progress: bool = True,
     stop_after: int | None = None,
+    init_from: str | Path | None = None,
 ) -> Path:
     """Train (or resume) a BOTH2Hands model; return the exported model folder.
 
@@ -379,41 +476,26 @@ def train(
             the saved one raises ``ConfigError`` (only step counts and logging may change).
         show_progress: a progress bar with the loss and steps/s (main process only).
         stop_after: stop once this many steps are done in total (as if killed after the last
-            checkpoint); used to test resuming.
+            checkpoint); used to test resuming and to save a stage-1 state.
+        init_from: a run folder saved at the end of stage 1 with the same stage-1 recipe
+            (``check_init_from``): a run that does not resume starts there instead of at step 0,
+            with the same result as training ``config`` from scratch.
     """
+    output = Path(config.output_dir)
     if resume:
-        _check_resume_recipe(config, Path(config.output_dir))
+        check_resume(output, config, load_train_config, _may_change_on_resume)
+    if resume and read_progress(output) is not None:
+        init_from = None  # a saved run resumes where it is
+    stage1_end = None if init_from is None else check_init_from(init_from, config)
     run = _prepare_run(config, motions, show_progress)
     accelerator = run.accelerator
-    stage1 = Stage1Objective(run.body_denoiser, run.text_denoiser, run.diffusion)
-    stage2 = Stage2Objective(
-        run.blender,
-        (run.body_denoiser, run.text_denoiser),
-        run.diffusion,
-        run.bank.stats,
-        run.skeleton,
-        config.blend_loss,
-        hand_projection=config.model.hand_projection,
-    )
-    optim = config.optim
-    denoiser_params = [*run.body_denoiser.parameters(), *run.text_denoiser.parameters()]
-    optimizer1 = torch.optim.AdamW(denoiser_params, lr=optim.lr, weight_decay=optim.weight_decay)
-    optimizer2 = torch.optim.AdamW(
-        run.blender.parameters(), lr=optim.lr, weight_decay=optim.weight_decay
-    )
-    ema_denoisers = EMAModel(denoiser_params, decay=optim.ema_decay)
-    ema_blender = EMAModel(run.blender.parameters(), decay=optim.ema_decay)
-    emas = (ema_denoisers, ema_blender)
-    schedule1 = _lr_schedule(optimizer1, optim, config.stage1_steps)
-    schedule2 = _lr_schedule(optimizer2, optim, config.stage2_steps)
-    stage1, optimizer1, stage2, optimizer2, schedule1, schedule2 = accelerator.prepare(
-        stage1, optimizer1, stage2, optimizer2, schedule1, schedule2
-    )
-
-    state_dir = run.output / "state"
+    parts = _optimisation(run)
     step = 0
-    if resume and (state_dir / _PROGRESS_FILE).is_file():
-        step = _load_state(accelerator, state_dir, emas)
+    if run.folder.start(config, resume):
+        step = int(run.folder.load_state(partial(_load_emas, parts.emas))["step"])
+    elif stage1_end is not None:
+        _start_from_stage1(run, parts, Path(init_from), stage1_end)
+        step = stage1_end
     total = config.total_steps if stop_after is None else min(stop_after, config.total_steps)
     bar = tqdm(
         total=config.total_steps,
@@ -421,39 +503,19 @@ def train(
         desc="training",
         disable=not (show_progress and accelerator.is_main_process),
     )
-    started, started_step = time.perf_counter(), step
+    run.folder.start_timer(step)
     frozen = False
     while step < total:
-        stage = 1 if step < config.stage1_steps else 2
+        stage = 1 if step < config.stage1.steps else 2
         # Dropout draws from the global generator: seed it per step and process, so a resumed run
         # repeats exactly what the interrupted one would have done.
-        torch.manual_seed((config.seed * 1_000_003 + step) * 64 + accelerator.process_index)
+        seed_step(config.seed, step, accelerator.process_index)
         if stage == 2 and not frozen:
-            _freeze_denoisers(run, ema_denoisers)
+            _freeze_denoisers(run, parts.emas[0])
             frozen = True
-            if config.stage2_inputs == "sampled":
+            if config.stage2.inputs == "sampled":
                 run.sampled = _stage2_inputs(run, show_progress and accelerator.is_main_process)
-        objective, optimizer, schedule = (
-            (stage1, optimizer1, schedule1) if stage == 1 else (stage2, optimizer2, schedule2)
-        )
-        objective.train()
-        if stage == 2:
-            run.body_denoiser.eval()
-            run.text_denoiser.eval()
-        batch, text, draw, branches = _global_draw(run, step, stage)
-        with accelerator.autocast():
-            if branches is None:
-                losses = objective(batch, text, draw)
-            else:
-                losses = objective(batch, text, draw, branch_outputs=branches)
-        accelerator.backward(losses["loss"])
-        params = denoiser_params if stage == 1 else list(run.blender.parameters())
-        if optim.grad_clip:
-            accelerator.clip_grad_norm_(params, optim.grad_clip)
-        optimizer.step()
-        schedule.step()
-        optimizer.zero_grad(set_to_none=True)
-        (ema_denoisers if stage == 1 else ema_blender).step(params)
+        losses = _train_step(run, parts, step, stage)
         step += 1
         bar.update(1)
         if step % config.log_every == 0 or step == total:
@@ -461,13 +523,13 @@ def train(
                 name: accelerator.reduce(value.detach(), reduction="mean").item()
                 for name, value in losses.items()
             }
-            rate = (step - started_step) / max(time.perf_counter() - started, 1e-9)
+            rate = run.folder.steps_per_second(step)
             bar.set_postfix(loss=f"{values['loss']:.4f}", stage=stage, steps_per_s=f"{rate:.2f}")
-            lr = schedule.get_last_lr()[0]
-            _log(run, {"step": step, "stage": stage, "lr": lr, "steps_per_s": rate, **values})
+            lr = parts.schedules[stage - 1].get_last_lr()[0]
+            run.folder.log({"step": step, "stage": stage, "lr": lr, "steps_per_s": rate, **values})
         if step % config.checkpoint_every == 0 or step == total:
-            _save_state(accelerator, state_dir, emas, step)
-            _export(run, ema_denoisers, ema_blender, stage)
+            run.folder.save_state({"step": step}, partial(_save_emas, parts.emas))
+            _export(run, *parts.emas, stage)
     bar.close()
     accelerator.wait_for_everyone()
-    return run.output / "model"
+    return run.folder.model_dir

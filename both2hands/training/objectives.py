@@ -20,7 +20,15 @@ from both2hands.projection import project_normalized
 from both2hands.training.config import BlendLossConfig
 from both2hands.training.data import FeatureBatch
 
-__all__ = ["NoiseDraw", "Stage1Objective", "Stage2Objective", "masked_l1", "summary_l1"]
+__all__ = [
+    "NoiseDraw",
+    "Stage1Objective",
+    "Stage2Objective",
+    "masked_difference_l1",
+    "masked_l1",
+    "summary_l1",
+    "temporal_l1",
+]
 
 
 def masked_l1(
@@ -30,6 +38,39 @@ def masked_l1(
     valid = (~padding).to(prediction.dtype)[:, :, None, None]
     error = (prediction - target).abs() * valid
     return error.sum() / (valid.sum() * prediction.shape[2] * prediction.shape[3]).clamp_min(1.0)
+
+
+def masked_difference_l1(
+    prediction: torch.Tensor, target: torch.Tensor, padding: torch.Tensor, order: int
+) -> torch.Tensor:
+    """Return the mean absolute error of ``order``-th differences over the frame axis.
+
+    ``prediction`` and ``target`` are ``(batch, frames, joints, 9)``; a difference counts only
+    where all the frames it spans are real (``padding`` ``(batch, frames)`` True at padding).
+    """
+    real = ~padding
+    for _ in range(order):
+        prediction = prediction[:, 1:] - prediction[:, :-1]
+        target = target[:, 1:] - target[:, :-1]
+        real = real[:, 1:] & real[:, :-1]
+    return masked_l1(prediction, target, ~real)
+
+
+def temporal_l1(
+    prediction: torch.Tensor,
+    target: torch.Tensor,
+    padding: torch.Tensor,
+    velocity: float,
+    acceleration: float,
+) -> torch.Tensor | None:
+    """Return ``velocity`` × the first-difference L1 + ``acceleration`` × the second-difference
+    L1 of ``prediction`` against ``target``, or None when both weights are 0."""
+    terms = [
+        weight * masked_difference_l1(prediction, target, padding, order)
+        for order, weight in ((1, velocity), (2, acceleration))
+        if weight
+    ]
+    return sum(terms) if terms else None
 
 
 @dataclass(frozen=True)
@@ -95,15 +136,26 @@ def _denoise_both(
 
 
 class Stage1Objective(nn.Module):
-    """Trains both denoisers jointly: ``L_body`` (eq. 5) + ``L_text`` (eq. 9), both L1 on x0."""
+    """Trains both denoisers jointly: ``L_body`` (eq. 5) + ``L_text`` (eq. 9), both L1 on x0,
+    plus ``summary_loss`` times the text denoiser's summary loss (``summary_l1``) when positive."""
 
     def __init__(
-        self, body_denoiser: HandDenoiser, text_denoiser: HandDenoiser, diffusion: MotionDiffusion
+        self,
+        body_denoiser: HandDenoiser,
+        text_denoiser: HandDenoiser,
+        diffusion: MotionDiffusion,
+        summary_loss: float = 0.0,
+        velocity_loss: float = 0.0,
+        acceleration_loss: float = 0.0,
     ) -> None:
         super().__init__()
+        if summary_loss and not text_denoiser.config.summary_head:
+            raise ValueError("summary_loss needs a text denoiser with a summary head.")
         self.body_denoiser = body_denoiser
         self.text_denoiser = text_denoiser
         self.diffusion = diffusion
+        self.summary_loss = summary_loss
+        self.temporal = (velocity_loss, acceleration_loss)
 
     def forward(
         self, batch: FeatureBatch, text: torch.Tensor, draw: NoiseDraw
@@ -115,10 +167,19 @@ class Stage1Objective(nn.Module):
         loss_body = masked_l1(hands_body, batch.hands_global, batch.padding)
         loss_text = masked_l1(hands_local, batch.hands_local, batch.padding)
         losses = {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
-        weight = self.text_denoiser.config.summary_loss
-        if weight:
+        temporal = [
+            temporal_l1(hands, target, batch.padding, *self.temporal)
+            for hands, target in (
+                (hands_body, batch.hands_global),
+                (hands_local, batch.hands_local),
+            )
+        ]
+        if temporal[0] is not None:
+            losses["loss_temporal"] = temporal[0] + temporal[1]
+            losses["loss"] = losses["loss"] + losses["loss_temporal"]
+        if self.summary_loss:
             losses["loss_summary"] = summary_l1(self.text_denoiser, batch, text, draw.drop_text)
-            losses["loss"] = losses["loss"] + weight * losses["loss_summary"]
+            losses["loss"] = losses["loss"] + self.summary_loss * losses["loss_summary"]
         return losses
 
 
@@ -170,7 +231,7 @@ class Stage2Objective(nn.Module):
     ) -> dict[str, torch.Tensor]:
         """Return ``{"loss", "loss_blend_body", "loss_blend_text", "loss_blend_truth"}``.
 
-        ``branch_outputs`` are precomputed ``(X_B, X_T)`` (``stage2_inputs: sampled``); without
+        ``branch_outputs`` are precomputed ``(X_B, X_T)`` (``stage2.inputs: sampled``); without
         them the frozen denoisers' single-step predictions under ``draw`` are used.
         """
         if branch_outputs is not None:
@@ -190,13 +251,24 @@ class Stage2Objective(nn.Module):
         to_body = masked_l1(blended, hands_body, batch.padding)
         to_text = masked_l1(blended, hands_text, batch.padding)
         to_truth = masked_l1(blended, batch.hands_global, batch.padding)
+        temporal = temporal_l1(
+            blended,
+            batch.hands_global,
+            batch.padding,
+            self.loss_config.velocity_loss,
+            self.loss_config.acceleration_loss,
+        )
         if self.loss_config.mode == "paper":
             loss = self.loss_config.w_body * to_body + self.loss_config.w_text * to_text
         else:
             loss = to_truth
-        return {
+        losses = {
             "loss": loss,
             "loss_blend_body": to_body,
             "loss_blend_text": to_text,
             "loss_blend_truth": to_truth,
         }
+        if temporal is not None:
+            losses["loss_blend_temporal"] = temporal
+            losses["loss"] = loss + temporal
+        return losses

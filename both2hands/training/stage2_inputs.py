@@ -1,4 +1,4 @@
-"""Branch outputs for the blender's training, sampled as at inference (``stage2_inputs: sampled``).
+"""Branch outputs for the blender's training, sampled as at inference (``stage2.inputs: sampled``).
 
 At inference the blender receives the two branches' *full samples*: the body branch, which does
 not read the text, gives plausible but arbitrary hand shapes, and the text branch gives the

@@ -1,6 +1,6 @@
 # The shipped CPU model (bilateral/assets/default_model): the paper's architecture at a smaller
-# size, trained on the synthetic train split in about 8 minutes with one CPU thread.
-# Train: scripts/train_bilateral.sh   (or: bilateral train --config configs/bilateral/default.yaml)
+# size, trained on the synthetic train split with one CPU thread. Variants start from this file
+# (base:). Train: scripts/train_bilateral.sh (or: bilateral train --config THIS_FILE).
 model:
   window: 64
   fps: 30.0

@@ -1,8 +1,7 @@
 # The paper's recipe (Qi et al. 2023, §4.1 and supplement §1): C = 128, 3 MHA in each hand
 # branch and in the decoder, Adam lr 0.003, batch 64, 30 epochs. On the synthetic train split
 # (16,559 windows of 64 frames, stride 32) an epoch is 259 steps of 64 windows: 30 epochs = 7,770.
-# A GPU recipe: one stage-one step took 9.3 s on one CPU thread of the shared development machine
-# (`python scripts/bench_bilateral.py --train-steps 3`), about 20 hours for the 7,770 steps.
+# A GPU recipe (time a CPU step with `python scripts/bench_bilateral.py --train-steps 3`).
 model:
   window: 64
   fps: 30.0

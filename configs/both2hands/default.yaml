@@ -1,15 +1,17 @@
-# The CPU default shipped inside the package: the paper's architecture at a size that trains on a
-# 2-core CPU in about an hour, with the offline MiniLM text encoder (384-d). Beyond the paper, the
-# text denoiser also attends to MiniLM's word tokens (text_tokens), training windows are drawn by
-# gesture rarity (balance_gestures), each hand is its own token per two frames in the text
-# denoiser (hand_tokens, frames_per_token), each hand reads the words through its own decoder
-# (hand_text_layers) trained with an auxiliary summary loss (summary_loss), both denoisers train
-# without dropout, the blender corrects the text-branch hands instead of decoding them anew
-# (blender.residual) and trains on guided sampled branch outputs (stage2_inputs,
-# stage2_guidance); see docs/paper-vs-code.md and docs/results.md.
+# The CPU default shipped inside the package: the paper's architecture at a size that trains on
+# a 2-core CPU (scripts/train_default.sh), with the offline MiniLM text encoder (384-d). Beyond
+# the paper, the text denoiser also attends to MiniLM's word tokens (text_tokens), training
+# windows are drawn by gesture rarity (balance_gestures), each hand is its own token per two
+# frames in the text denoiser (hand_tokens, frames_per_token), each hand reads the words through
+# its own decoder (hand_text_layers) with a summary head trained by an auxiliary loss
+# (summary_head, stage1.summary_loss), both denoisers train without dropout, the blender corrects
+# the text-branch hands instead of decoding them anew (blender.residual) and trains on guided
+# sampled branch outputs (stage2.inputs, stage2.guidance). What each choice measured:
+# docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
+# this file (base:).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_loss: 1.0, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
@@ -21,7 +23,7 @@ data:
   train_split: train
   stride: 30
   min_frames: 30
-  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
+  balance_gestures: 1.0         # every hand shape about equally often (docs/training.md)
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
@@ -29,16 +31,19 @@ optim:
   grad_clip: 1.0
   ema_decay: 0.995
   warmup_steps: 200
+stage1:
+  steps: 2500
+  summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
+stage2:
+  steps: 750
+  inputs: sampled               # the blender trains on the frozen branches' DPM-Solver++ samples
+  windows: 2048
+  sampler: dpm
+  guidance: 2.5                 # the model's guidance: the blender trains on what it gets at inference
 blend_loss:
   mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
   w_body: 0.8
   w_text: 0.2
-stage1_steps: 2500
-stage2_steps: 750               # residual blender: gate 0.704 / 0.591 at 750 steps, 0.651 / 0.578 at 3,000
-stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
-stage2_windows: 2048
-stage2_sampler: dpm
-stage2_guidance: 2.5            # the model's guidance: the blender trains on what it gets at inference
 seed: 0
 mixed_precision: "no"
 log_every: 25

@@ -108,3 +108,36 @@ def test_training_reads_a_both57m_file(both57m_example_path, tmp_path):
     folder = train(recipe, show_progress=False)
     info = read_info(folder)
     assert info["steps"] == 3 and info["windows"] > 0
+
+
+def test_resume_refuses_a_changed_recipe_in_a_field_that_matters(bilateral_dataset, tmp_path):
+    import pytest
+
+    from both2hands.config import ConfigError
+
+    recipe = _recipe(bilateral_dataset, tmp_path / "run")
+    train(recipe, show_progress=False, stop_after=4)  # inside stage one
+    changed = replace(recipe, stage_one=replace(recipe.stage_one, lr=2e-3))
+    with pytest.raises(ConfigError, match=r"stage_one\.lr: 0\.001 saved, 0\.002 now.*--no-resume"):
+        train(changed, show_progress=False)
+    bigger = replace(recipe, model=replace(recipe.model, window=32), seed=1)
+    with pytest.raises(ConfigError, match=r"model\.window: 64 saved, 32 now; seed: 0 saved, 1 now"):
+        train(bigger, show_progress=False)
+    # The refusals left the run folder as it was.
+    assert load_bilateral_train_config(tmp_path / "run" / "config.yaml") == recipe
+    # A phase not begun yet, the prototype memory (not built yet) and logging may change: the
+    # resumed run ends as that recipe trained from scratch.
+    later = replace(
+        recipe,
+        stage_two=replace(recipe.stage_two, lr=2e-3, steps=2),
+        prototype_frames=100,
+        log_every=2,
+    )
+    resumed = train(later, show_progress=False)
+    fresh = train(replace(later, output_dir=str(tmp_path / "fresh")), show_progress=False)
+    first, second = _weights(fresh), _weights(resumed)
+    for key in first:
+        torch.testing.assert_close(first[key], second[key], msg=key)
+    # Once stage two has begun, its settings are part of the recipe too.
+    with pytest.raises(ConfigError, match=r"stage_two\.steps: 2 saved, 3 now"):
+        train(replace(later, stage_two=replace(later.stage_two, steps=3)), show_progress=False)

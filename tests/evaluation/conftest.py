@@ -63,6 +63,12 @@ def tiny_model(tiny_dataset, tmp_path_factory) -> Path:
     )
 
 
+@pytest.fixture
+def evaluator_config() -> EvaluatorConfig:
+    """Return ``tiny_evaluator_config()`` (a fixture: test modules cannot import a conftest)."""
+    return tiny_evaluator_config()
+
+
 def tiny_evaluator_config() -> EvaluatorConfig:
     """Return a tiny evaluator config on the tiny random text encoder."""
     return EvaluatorConfig(

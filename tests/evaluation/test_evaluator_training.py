@@ -5,7 +5,6 @@ from __future__ import annotations
 import math
 
 import torch
-from conftest import tiny_evaluator_config
 
 from both2hands.evaluation import EvaluatorTrainingConfig, HandMotionEvaluator, train_evaluator
 from both2hands.motion import load_clips
@@ -13,12 +12,14 @@ from both2hands.motion import load_clips
 TRAIN_CLIPS = 40  # the tiny dataset's train split
 
 
-def test_training_learns_and_saves_a_reloadable_evaluator(tiny_dataset, tmp_path) -> None:
+def test_training_learns_and_saves_a_reloadable_evaluator(
+    tiny_dataset, tmp_path, evaluator_config
+) -> None:
     training = EvaluatorTrainingConfig(
         steps=150, warmup_steps=5, lr=3e-3, autoencoder_steps=200, autoencoder_batch_size=256
     )
     trained = train_evaluator(
-        tiny_dataset, tmp_path / "evaluator", tiny_evaluator_config(), training, show_progress=False
+        tiny_dataset, tmp_path / "evaluator", evaluator_config, training, show_progress=False
     )
     info = trained.info
     assert info["train_clips"] == TRAIN_CLIPS

@@ -130,7 +130,10 @@ def test_compact_pairs_need_only_the_samples_they_read() -> None:
     assert counts.max() <= 20 and 13 < counts.mean() < 17
 
 
-def test_mean_ci95_is_normal_half_width_over_replications() -> None:
+def test_mean_ci95_is_the_student_t_half_width_over_replications() -> None:
+    # s = 1 over three values; two degrees of freedom: t = 0.95 / sqrt(2 * 0.975 * 0.025).
     mean, ci95 = mean_ci95([1.0, 2.0, 3.0])
-    assert mean == 2.0 and ci95 == pytest.approx(1.96 / np.sqrt(3))
+    t_two = 0.95 / np.sqrt(2 * 0.975 * 0.025)
+    assert mean == 2.0 and ci95 == pytest.approx(t_two / np.sqrt(3), rel=1e-10)
+    assert ci95 == pytest.approx(2.484138, abs=1e-6)
     assert mean_ci95([4.0]) == (4.0, None)

@@ -70,11 +70,16 @@ def test_table_is_printed_with_the_paper_rows(result) -> None:
     table = lines[-1].splitlines()
     assert table[0] == "test: 40 clips, 2 replications, sampler ddim-2, guidance 1"
     assert run.config.guidance == 1.0  # the model's, filled in (the call gave none)
-    assert [line.split("  ")[0].strip() for line in table[2:]] == [
-        "Real",
-        "Text branch only",
-        "Body branch only",
-        "BOTH2Hands",
+    assert table[1].startswith("± is the Student-t 95 % interval over replications; ")
+    assert "MultiModality in 2 of 2 replications (3 conditions × 2 samples)" in table[1]
+    labels = [line.split("  ")[0].strip() for line in table[3:12]]
+    assert labels[:4] == ["Real", "Text branch only", "Body branch only", "BOTH2Hands"]
+    assert labels[4:] == [
+        "BOTH2Hands, wrong text",
+        "Static template",
+        "Snapped to templates",
+        f"Most common shape ({run.info['most_common_shape']})",
+        "Mean pose",
     ]
     assert "replication 2/2 done" in lines[-2]
 

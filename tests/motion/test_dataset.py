@@ -16,9 +16,9 @@ from both2hands.motion.dataset import (
     WindowConfig,
     collate_windows,
     load_clips,
-    window_starts,
 )
 from both2hands.motion.synthetic import SynthConfig, write_dataset
+from both2hands.motion.windows import window_starts
 
 
 @pytest.fixture(scope="module")

@@ -61,7 +61,7 @@ def test_training_without_projection_exports_the_ablation(tmp_path):
     config = replace(
         config,
         model=replace(config.model, hand_projection=False),
-        stage2_guidance=2.0,
+        stage2=replace(config.stage2, guidance=2.0),
         blend_loss=replace(config.blend_loss, mode="ground_truth"),
     )
     model_dir = train(config, motions=CLIPS, show_progress=False)
@@ -69,10 +69,10 @@ def test_training_without_projection_exports_the_ablation(tmp_path):
     assert pipe.model.config.hand_projection is False
     result = pipe(text="make a fist", body=demo_motion(30), sampler="ddim", num_steps=2, seed=0)
     assert np.isfinite(result.hand_pose).all()
-    with pytest.raises(ValueError, match="stage2_guidance"):
-        replace(config, stage2_guidance=0.0)
+    with pytest.raises(ValueError, match=r"stage2\.guidance"):
+        replace(config.stage2, guidance=0.0)
     with pytest.raises(ValueError, match="sampled only"):
-        replace(config, stage2_inputs="single_step")
+        replace(config.stage2, inputs="single_step")
     with pytest.raises(ValueError, match="hand_projection"):
         replace(config, blend_loss=replace(config.blend_loss, mode="paper"))
 
@@ -96,7 +96,7 @@ def test_residual_blender_trains_exports_and_reloads(tmp_path):
 def test_pipeline_blends_what_the_model_was_trained_on(
     tiny_model_folder, monkeypatch, hand_projection
 ):
-    import both2hands.pipeline as pipeline_module
+    import both2hands.generation as pipeline_module  # the generation core the pipeline runs
 
     pipe = Both2HandsPipeline.from_pretrained(tiny_model_folder)
     pipe.model = replace(

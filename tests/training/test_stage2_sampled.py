@@ -1,4 +1,4 @@
-"""Stage 2 on sampled branch outputs (``stage2_inputs: sampled``) and word-token text input."""
+"""Stage 2 on sampled branch outputs (``stage2.inputs: sampled``) and word-token text input."""
 
 import json
 from dataclasses import replace
@@ -9,7 +9,14 @@ from safetensors.torch import load_file
 from both2hands.checkpoint import ModelConfig, load_model_folder
 from both2hands.models import BlenderConfig, DenoiserConfig
 from both2hands.motion.demo import demo_motion
-from both2hands.training import DataConfig, OptimConfig, TrainConfig, train
+from both2hands.training import (
+    DataConfig,
+    OptimConfig,
+    Stage1Config,
+    Stage2Config,
+    TrainConfig,
+    train,
+)
 from both2hands.training.stage2_inputs import SampledBranchOutputs
 
 TINY = dict(latent_dim=32, num_layers=1, num_heads=2, ff_dim=32, dropout=0.1)
@@ -27,11 +34,8 @@ def _config(output_dir, **overrides):
         model=model,
         data=DataConfig(stride=15),
         optim=OptimConfig(batch_size=4),
-        stage1_steps=4,
-        stage2_steps=4,
-        stage2_inputs="sampled",
-        stage2_windows=3,
-        stage2_sampler="ddim",
+        stage1=Stage1Config(steps=4),
+        stage2=Stage2Config(steps=4, inputs="sampled", windows=3, sampler="ddim"),
         log_every=2,
         checkpoint_every=3,
         output_dir=str(output_dir),
@@ -90,7 +94,7 @@ def test_sampled_inputs_are_the_frozen_branches_samples(tmp_path):
 def test_stage2_inputs_are_validated():
     import pytest
 
-    with pytest.raises(ValueError, match="stage2_inputs"):
-        _config("x", stage2_inputs="sampled_ground_truth")
-    with pytest.raises(ValueError, match="stage2_sampler"):
-        replace(_config("x"), stage2_sampler="euler")
+    with pytest.raises(ValueError, match=r"stage2\.inputs"):
+        Stage2Config(inputs="sampled_ground_truth")
+    with pytest.raises(ValueError, match=r"stage2\.sampler"):
+        replace(_config("x").stage2, sampler="euler")

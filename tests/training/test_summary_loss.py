@@ -1,4 +1,4 @@
-"""The text denoiser's auxiliary summary loss (``DenoiserConfig.summary_loss``)."""
+"""The text denoiser's auxiliary summary loss (``summary_head``, ``stage1.summary_loss``)."""
 
 import pytest
 import torch
@@ -21,7 +21,7 @@ def _denoiser() -> HandDenoiser:
         hand_tokens=True,
         frames_per_token=2,
         hand_text_layers=1,
-        summary_loss=0.5,
+        summary_head=True,
         latent_dim=32,
         num_layers=1,
         num_heads=2,
@@ -80,10 +80,8 @@ def test_summary_loss_trains_the_hand_reader_and_reads_each_hand_from_its_code()
 
 
 def test_summary_loss_needs_the_hand_reader():
-    with pytest.raises(
-        ValueError, match="summary_loss must be 0, or positive with hand_text_layers"
-    ):
-        DenoiserConfig(text_dim=16, text_tokens=12, hand_tokens=True, summary_loss=1.0)
+    with pytest.raises(ValueError, match="summary_head reads the per-hand codes"):
+        DenoiserConfig(text_dim=16, text_tokens=12, hand_tokens=True, summary_head=True)
     torch.manual_seed(0)
     plain = HandDenoiser(DenoiserConfig(text_dim=16, text_tokens=12, latent_dim=32, num_heads=2))
     with pytest.raises(ValueError, match="no summary head"):
@@ -99,7 +97,9 @@ def test_stage1_loss_adds_the_weighted_summary_loss():
     batch, text = _batch(), text_denoiser.encode_text(ENCODER, TEXTS)
     draw = NoiseDraw.draw(batch, diffusion, 0.0, torch.Generator().manual_seed(0))
     torch.manual_seed(1)
-    losses = Stage1Objective(body_denoiser, text_denoiser, diffusion)(batch, text, draw)
+    losses = Stage1Objective(body_denoiser, text_denoiser, diffusion, summary_loss=0.5)(
+        batch, text, draw
+    )
     torch.testing.assert_close(
         losses["loss_summary"], summary_l1(text_denoiser, batch, text, draw.drop_text)
     )

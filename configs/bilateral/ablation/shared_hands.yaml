@@ -1,55 +1,5 @@
 # Ablation row (Table 4 '†': everything, the two hand transformers share weights).
-# Short run for docs/bilateral.md: default.yaml's sizes, 400 autoencoder steps, 300 stage-one
-# steps of 32 windows (0.58 epochs of the synthetic train split), no PSS.
+base: full.yaml
 model:
-  window: 64
-  fps: 30.0
-  stage_one:
-    variant: full
-    dim: 64
-    heads: 4
-    body_layers: 1
-    hand_layers: 1
-    cross_layers: 2
-    decoder_layers: 2
-    ff_dim: 128
-    dropout: 0.1
-    srm: true
-    tmm: true
-    tmm_before_srm: false
-    shared_hand_weights: true
-    srm_slots: 32
-    tmm_slots: 16
-    memory_momentum: 0.8
-    memory_temperature: 0.1
-    dis_loss: true
-    dis_weight: 0.5
-    perc_loss: true
-    perc_weight: 1.0
-    adv_loss: true
-    adv_weight: 1.0
-    autoencoder_hidden: 128
-    discriminator_dim: 32
-  pss:
-    enabled: false
-data:
-  source: data/synthetic
-  train_split: train
-  stride: 32
-autoencoders:
-  steps: 400
-  lr: 0.001
-  batch_size: 1024
-stage_one:
-  steps: 300
-  lr: 0.001
-  batch_size: 32
-stage_two:
-  steps: 0
-  lr: 0.001
-  batch_size: 512
-prototype_frames: 20000
-seed: 0
-log_every: 20
-checkpoint_every: 700
+  stage_one: {shared_hand_weights: true}
 output_dir: runs/bilateral_ablation/shared_hands

@@ -1,43 +1,12 @@
-# Stage-2 ablation of configs/both2hands/default.yaml: the paper's "w/o hand projection" (the blender
-# reads the text branch's local hands x_T, not X_T projected onto the body); run by
-# scripts/stage2_ablations.sh from the default run's stage-1 state. Unlike the default, its
-# blender is the paper's (residual: none, 3,000 steps): the residual adds X_T, which this
-# ablation replaces by the local hands.
+# Stage-2 ablation of the default recipe: the paper's "w/o hand projection" (the blender reads the
+# text branch's local hands x_T, not X_T projected onto the body). Its blender is the paper's
+# (residual: none, 3,000 steps): the default's residual adds X_T, which this ablation replaces by
+# the local hands. Stage 1 is the default's: scripts/stage2_ablations.sh trains it with
+# --init-from a default run saved at the end of stage 1.
+base: ../default.yaml
 model:
-  body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
-  text_encoder: {name: minilm}
-  window: 150
-  fps: 30.0
-  guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
-  hand_projection: false        # the ablation
-data:
-  source: data/synthetic        # bash scripts/train_default.sh writes it first
-  train_split: train
-  stride: 30
-  min_frames: 30
-  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
-optim:
-  lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
-  weight_decay: 2.0e-4
-  batch_size: 32
-  grad_clip: 1.0
-  ema_decay: 0.995
-  warmup_steps: 200
-blend_loss:
-  mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
-  w_body: 0.8
-  w_text: 0.2
-stage1_steps: 2500
-stage2_steps: 3000            # 1,500 gave 0.382 / 0.364 on the gate, 3,000 0.467 / 0.403 (guidance 1)
-stage2_inputs: sampled          # the blender trains on the frozen branches' DPM-Solver++ samples
-stage2_windows: 2048
-stage2_sampler: dpm
-stage2_guidance: 2.5            # the model's guidance: the blender trains on what it gets at inference
-seed: 0
-mixed_precision: "no"
-log_every: 25
-checkpoint_every: 250
+  hand_projection: false
+  blender: {residual: none}
+stage2:
+  steps: 3000
 output_dir: runs/stage2_no_projection

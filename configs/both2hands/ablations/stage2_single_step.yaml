@@ -1,39 +1,9 @@
-# Stage-2 ablation of configs/both2hands/default.yaml (one setting and output_dir differ; the
-# single-step one also leaves stage2_guidance at 1, which only sampled inputs use); run by
-# scripts/stage2_ablations.sh from the default run's stage-1 state.
-model:
-  body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  text_denoiser: {text_dim: 384, text_tokens: 64, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.1}
-  blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
-  diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
-  text_encoder: {name: minilm}
-  window: 150
-  fps: 30.0
-  guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
-data:
-  source: data/synthetic        # bash scripts/train_default.sh writes it first
-  train_split: train
-  stride: 30
-  min_frames: 30
-  balance_gestures: 1.0         # with stage2_guidance: gate 0.566 / 0.545, against 0.533 / 0.500 (docs/results.md)
-optim:
-  lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
-  weight_decay: 2.0e-4
-  batch_size: 32
-  grad_clip: 1.0
-  ema_decay: 0.995
-  warmup_steps: 200
-blend_loss:
-  mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
-  w_body: 0.8
-  w_text: 0.2
-stage1_steps: 2500
-stage2_steps: 750               # residual blender: gate 0.704 / 0.591 at 750 steps, 0.651 / 0.578 at 3,000
-stage2_inputs: single_step      # ablation: single-step predictions from noised ground truth (official)
-stage2_windows: 2048
-stage2_sampler: dpm
-seed: 0
-mixed_precision: "no"
-log_every: 25
-checkpoint_every: 250
+# Stage-2 ablation of the default recipe: the blender trains on the frozen denoisers' single-step
+# predictions from noised ground truth (the official code) instead of their samples; guidance
+# back to 1, which only sampled inputs use. Stage 1 is the default's: scripts/stage2_ablations.sh
+# trains it with --init-from a default run saved at the end of stage 1.
+base: ../default.yaml
+stage2:
+  inputs: single_step
+  guidance: 1.0
 output_dir: runs/stage2_single_step

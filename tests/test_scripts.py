@@ -1,0 +1,176 @@
+"""Scripts in scripts/ at a tiny size: each test runs ``main(argv)`` and checks what it prints or
+writes, so that a library change that breaks a script breaks here (the scripts with a test of
+their own in tests/evaluation are not repeated)."""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from PIL import Image
+
+from both2hands.evaluation import HandMotionEvaluator
+from both2hands.motion import load_motion
+from both2hands.motion.synthetic import SynthConfig, write_dataset
+
+NUMBER = r"[-+]?(?:\d+(?:\.\d*)?(?:e[-+]?\d+)?|\bnan\b|\binf\b)"
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+def _numbers(line: str) -> list[float]:
+    """Return the numbers of a printed line, with thousands separators removed."""
+    return [float(number) for number in re.findall(NUMBER, line.replace(",", ""))]
+
+
+@pytest.fixture(scope="module")
+def tiny_synthetic(tmp_path_factory) -> Path:
+    """Return a synthetic dataset of 60 short clips, 36 of them in the test split."""
+    folder = tmp_path_factory.mktemp("scripts_data") / "synthetic"
+    config = SynthConfig(
+        min_frames=20, max_frames=40, val_fraction=0.05, test_fraction=0.6, heldout_fraction=0.05
+    )
+    write_dataset(folder, num_clips=60, seed=1, config=config)
+    return folder
+
+
+def test_bench_bilateral_prints_both_batches_and_the_summary_line(load_script, capsys) -> None:
+    load_script("bench_bilateral").main(["--repeats", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("threads=1 stage-one parameters=")
+    inference = {}
+    for batch in (1, 16):
+        rows = [line for line in lines if line.startswith(f"batch={batch}: stage one")]
+        assert len(rows) == 2 and "per-hand path" in rows[0] and "inference path" in rows[1]
+        inference[batch] = _numbers(rows[1].split("ms/seq")[0])[-1]
+    assert any(line.startswith("shipped model (C = ") for line in lines)
+    summary = re.fullmatch(rf"stage1_ms_per_seq=({NUMBER}) pss_ms_per_sample=({NUMBER})", lines[-1])
+    stage, pss = float(summary[1]), float(summary[2])
+    assert stage == inference[1] and 0 < stage < math.inf and 0 < pss < math.inf
+
+
+def test_bench_kinematics_matches_smplx_and_prints_the_speedup(load_script, capsys) -> None:
+    load_script("bench_kinematics").main(["--batch", "2", "--frames", "3", "--repeats", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("input: 2 x 3 frames x 52 joints")
+    assert lines[1].startswith("both2hands.forward_kinematics: ")
+    assert lines[2].startswith("smplx batch_rigid_transform: ")
+    difference = _numbers(lines[3])[-1]
+    assert lines[3].startswith("max |difference|") and difference < 1e-4
+    speedup = float(lines[-1].removeprefix("speedup_vs_smplx="))
+    assert 0 < speedup < math.inf
+
+
+def _write_model_yaml(path: Path, text_denoiser: dict, text_encoder: dict) -> Path:
+    tiny = {"latent_dim": 16, "num_layers": 1, "num_heads": 2, "ff_dim": 16}
+    model = {
+        "body_denoiser": {"body_joints": 22, **tiny},
+        "text_denoiser": {"text_dim": 16, **text_denoiser, **tiny},
+        "blender": {"residual": "text", **tiny},
+        "text_encoder": text_encoder,
+        "window": 8,
+    }
+    path.write_text(yaml.safe_dump({"model": model}))
+    return path
+
+
+def test_bench_sampling_feeds_each_text_denoiser_its_own_input(
+    load_script, capsys, tmp_path
+) -> None:
+    """A sentence-embedding model whose encoder's weights are absent (CLIP) and a word-token
+    model like the shipped one (the crash: it was given a sentence embedding)."""
+    sentence = _write_model_yaml(tmp_path / "sentence.yaml", {}, {"name": "clip-vit-l-14"})
+    tokens = _write_model_yaml(
+        tmp_path / "tokens.yaml",
+        {"text_tokens": 6, "hand_tokens": True, "frames_per_token": 2, "hand_text_layers": 1},
+        {"name": "tiny-clip"},
+    )
+    load_script("bench_sampling").main(
+        ["--paper-steps", "3", "--configs", str(sentence), str(tokens)]
+    )
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[1] == "sentence model (d=16, N=1, 8 frames, text (16,) from tiny-clip stand-in):"
+    assert lines[5] == "tokens model (d=16, N=1, 8 frames, text (7, 16) from tiny-clip):"
+    for header in (1, 5):
+        rows = lines[header + 1 : header + 4]
+        labels = [row.split("(")[1].split(",")[0] for row in rows]
+        assert labels == ["ddpm-3", "ddim-50", "dpm-20"]
+        seconds = [_numbers(row.split(":")[1])[0] for row in rows]
+        assert all(0 < s < math.inf for s in seconds) and rows[0].endswith("x1.0")
+    # The last line is the last model's DPM-Solver++ ratio, printed on its row too.
+    assert lines[-1] == f"speedup_vs_paper={rows[2].rsplit('x', 1)[1]}" and len(lines) == 10
+
+
+def test_bench_synthetic_times_the_dataset_and_prints_its_statistics(load_script, capsys) -> None:
+    load_script("bench_synthetic").main(
+        ["--clips", "3", "--min-frames", "20", "--max-frames", "30", "--stats"]
+    )
+    out = capsys.readouterr().out
+    first, statistics = out.split("\n", 1)
+    assert re.fullmatch(r"wrote 3 clips of 20-30 frames in [0-9.]+ s \(\d+ MiB, \d+ CPUs\)", first)
+    statistics = json.loads(statistics)
+    assert statistics["clips"]["total"] == 3
+    assert 3 * 20 <= statistics["frames"]["total"] <= 3 * 30
+
+
+def test_bench_text_decoder_agrees_with_torch_on_the_shipped_model(load_script, capsys) -> None:
+    load_script("bench_text_decoder").main(["--batch", "2", "--repeats", "1"])
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].endswith("batch=2 frames=151 words=65")
+    assert [line.split(":")[0] for line in lines[1:]] == ["padded frames", "no padded frames"]
+    for line in lines[1:]:
+        torch_s, fast_s, ratio, difference = _numbers(line.split(":", 1)[1])
+        assert torch_s > 0 and fast_s > 0 and ratio > 0 and difference < 1e-4
+
+
+def test_make_example_body_writes_the_longest_moving_test_clip(
+    load_script, capsys, tiny_synthetic, tmp_path
+) -> None:
+    script = load_script("make_example_body")
+    out = tmp_path / "examples" / "body.npz"
+    script.main(["--data", str(tiny_synthetic), "--out", str(out)])
+    records = json.loads((tiny_synthetic / "test.json").read_text())
+    moving = [r for r in records if r["spec"]["body"]["kind"] in script.MOVING_ARMS]
+    body = load_motion(out)
+    assert moving and body.num_frames == max(r["frames"] for r in moving)
+    assert not np.any(body.hand_pose) and np.isfinite(body.body_pose).all()
+    assert capsys.readouterr().out.startswith(f"wrote {out}: {body.num_frames} frames at 30")
+
+
+def test_make_gallery_renders_one_row_per_prompt(
+    load_script, capsys, tiny_model_folder, tmp_path
+) -> None:
+    script = load_script("make_gallery")
+    out = tmp_path / "gallery.png"
+    script.main(
+        [
+            "--checkpoint", str(tiny_model_folder), "--body", str(REPO_ROOT / "examples" / "body.npz"),
+            "--out", str(out), "--num-steps", "2",
+        ]
+    )  # fmt: skip
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
+    width, height = Image.open(out).size
+    # Cells of 3 x 4 inches, a 0.35-inch title over each row and a 0.25-inch footer, at 100 dpi.
+    assert (width, height) == (5 * 300, round(len(script.PROMPTS) * 435 + 25))
+
+
+def test_train_evaluator_saves_a_loadable_evaluator_and_its_scores(
+    load_script, capsys, tiny_synthetic, tmp_path
+) -> None:
+    out = tmp_path / "evaluator"
+    load_script("train_evaluator").main(
+        ["--data", str(tiny_synthetic), "--out", str(out), "--steps", "2"]
+        + ["--autoencoder-steps", "2"]
+    )
+    evaluator = HandMotionEvaluator.load(out)
+    assert evaluator.info["training"]["steps"] == 2
+    assert evaluator.info["training"]["autoencoder_steps"] == 2
+    test = evaluator.info["validity"]["test"]
+    assert test["clips"] == 36 and 0 <= test["top1"] <= test["top3"] <= 1
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[-1] == f"installed the evaluator in {out}"
+    assert any(line.strip().startswith(f"test: top-1 {test['top1']:.3f}") for line in lines)
