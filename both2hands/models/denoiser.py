@@ -24,6 +24,7 @@ Both predict the clean hands. Which conditions a denoiser takes is its configura
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -78,6 +79,9 @@ class DenoiserConfig:
     """A linear head that predicts each hand's mean local features over the window from that
     hand's code alone (``summarize``), for an auxiliary stage-1 loss whose weight is a training
     option (``stage1.summary_loss`` of the recipe). Needs ``hand_text_layers``."""
+    output_smoothing: int = 0
+    """Kernel (odd, frames) of a learned depthwise temporal convolution over the output, started as
+    a binomial smoother, so that frames of neighbouring tokens agree (0: none, as the paper)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -106,6 +110,10 @@ class DenoiserConfig:
             )
         if self.frames_per_token < 1:
             raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
+        if self.output_smoothing < 0 or (self.output_smoothing and self.output_smoothing % 2 == 0):
+            raise ValueError(
+                f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
+            )
         if self.hand_tokens and self.hand_joints % 2:
             raise ValueError(
                 f"hand_tokens splits the joints into two hands: hand_joints must be even, got "
@@ -125,6 +133,10 @@ class HandDenoiser(nn.Module):
         hand_width = joints_per_token * config.feature_dim * config.frames_per_token
         body_width = config.body_joints * config.feature_dim * config.frames_per_token
         self.input_embedding = nn.Linear(hand_width + body_width, config.latent_dim)
+        if config.output_smoothing:
+            self.output_smoothing = _binomial_smoother(
+                config.hand_joints * config.feature_dim, config.output_smoothing
+            )
         if config.hand_tokens:
             self.hand_embedding = nn.Parameter(torch.randn(2, config.latent_dim) * 0.5)
         self.timestep_embedding = TimestepEmbedding(config.latent_dim)
@@ -279,8 +291,24 @@ class HandDenoiser(nn.Module):
             h=self.tokens_per_patch,
             p=self.config.frames_per_token,
             f=self.config.feature_dim,
-        )
-        return output[:, :frames]
+        )[:, :frames]
+        if self.config.output_smoothing:
+            output = self._smooth(output, padding_mask)
+        return output
+
+    def _smooth(self, output: torch.Tensor, padding_mask: torch.Tensor | None) -> torch.Tensor:
+        """Return ``output`` ``(batch, frames, joints, 9)`` through the temporal convolution; the
+        sequence's ends and its padding repeat the nearest real frame, so nothing leaks in."""
+        _, frames, joints, features = output.shape
+        if padding_mask is not None:
+            last = (~padding_mask).sum(1).clamp_min(1) - 1  # (batch,) last real frame
+            index = torch.minimum(torch.arange(frames, device=output.device), last[:, None])
+            output = output.gather(1, index[:, :, None, None].expand_as(output))
+        half = self.config.output_smoothing // 2
+        series = rearrange(output, "b t j f -> b (j f) t")
+        series = nn.functional.pad(series, (half, half), mode="replicate")
+        smoothed = self.output_smoothing(series)
+        return rearrange(smoothed, "b (j f) t -> b t j f", j=joints, f=features)
 
     def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:
         """Return the summary head's prediction ``(batch, hand_joints, feature_dim)``: each hand's
@@ -397,3 +425,13 @@ class HandDenoiser(nn.Module):
         words = self.token_projection(self.token_norm(text[:, 1 : 1 + length].float()))
         words = self.token_positions(words.to(text.dtype))
         return text[:, 0], (words, padding[:, :length])
+
+
+def _binomial_smoother(channels: int, kernel: int) -> nn.Conv1d:
+    """Return a depthwise ``Conv1d`` over time whose every channel starts as the binomial filter
+    of ``kernel`` taps (3: ``[1, 2, 1] / 4``), which cancels a frame-to-frame alternation."""
+    conv = nn.Conv1d(channels, channels, kernel, groups=channels, bias=False)
+    taps = torch.tensor([math.comb(kernel - 1, k) for k in range(kernel)], dtype=torch.float32)
+    with torch.no_grad():
+        conv.weight.copy_((taps / taps.sum()).expand(channels, 1, kernel))
+    return conv

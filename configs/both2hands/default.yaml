@@ -6,17 +6,21 @@
 # its own decoder (hand_text_layers) with a summary head trained by an auxiliary loss
 # (summary_head, stage1.summary_loss), both denoisers train without dropout, the blender corrects
 # the text-branch hands instead of decoding them anew (blender.residual) and trains on guided
-# sampled branch outputs (stage2.inputs, stage2.guidance). What each choice measured:
+# sampled branch outputs (stage2.inputs, stage2.guidance). For smooth hands: the text denoiser's
+# output passes a learned temporal layer (output_smoothing), both stages add velocity and
+# acceleration terms to their losses, and every window is seen in its canonical frame (frame).
+# What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
   window: 150
   fps: 30.0
+  frame: canonical              # each window Y-up, its first pelvis at the origin, facing +z
   guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
 data:
   source: data/synthetic        # bash scripts/train_default.sh writes it first
@@ -34,6 +38,8 @@ optim:
 stage1:
   steps: 2500
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
+  velocity_loss: 1.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
+  acceleration_loss: 1.0        # the same on second differences
 stage2:
   steps: 750
   inputs: sampled               # the blender trains on the frozen branches' DPM-Solver++ samples
@@ -44,6 +50,8 @@ blend_loss:
   mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
   w_body: 0.8
   w_text: 0.2
+  velocity_loss: 1.0
+  acceleration_loss: 1.0
 seed: 0
 mixed_precision: "no"
 log_every: 25

@@ -4,4 +4,6 @@
 base: ../default.yaml
 blend_loss:
   mode: paper
+  velocity_loss: 0.0            # the temporal terms compare with the ground truth, which the
+  acceleration_loss: 0.0        # paper's loss does not read
 output_dir: runs/stage2_paper_loss

@@ -1,0 +1,38 @@
+"""The denoiser's temporal output layer: a binomial start that cancels alternation, padding safe."""
+
+import pytest
+import torch
+
+from both2hands.models import DenoiserConfig, HandDenoiser
+from both2hands.models.denoiser import _binomial_smoother
+
+TINY = dict(latent_dim=16, num_layers=1, num_heads=2, ff_dim=16, dropout=0.0)
+
+
+def test_binomial_start_cancels_an_alternation_and_keeps_a_line():
+    conv = _binomial_smoother(2, 3)
+    torch.testing.assert_close(conv.weight[0, 0], torch.tensor([0.25, 0.5, 0.25]))
+    alternation = torch.tensor([1.0, -1.0] * 4).expand(1, 2, 8)
+    assert conv(alternation).abs().max() == 0.0
+    line = torch.arange(8.0).expand(1, 2, 8)
+    torch.testing.assert_close(conv(line), line[..., 1:-1])  # a straight line passes unchanged
+    assert [float(w) for w in _binomial_smoother(1, 5).weight.detach()[0, 0] * 16] == [1, 4, 6, 4, 1]
+
+
+def test_smoothed_denoiser_output_ignores_what_padding_holds():
+    torch.manual_seed(0)
+    model = HandDenoiser(
+        DenoiserConfig(text_dim=8, hand_tokens=True, frames_per_token=2, output_smoothing=3, **TINY)
+    ).eval()
+    hands = torch.randn(1, 10, 30, 9)
+    text = torch.randn(1, 8)
+    padding = torch.zeros(1, 10, dtype=torch.bool)
+    padding[:, 7:] = True
+    steps = torch.tensor([10])
+    a = model(hands, steps, text=text, padding_mask=padding)
+    other = hands.clone()
+    other[:, 7:] = 5.0  # different padding content
+    b = model(other, steps, text=text, padding_mask=padding)
+    torch.testing.assert_close(a[:, :7], b[:, :7])
+    with pytest.raises(ValueError, match="output_smoothing must be 0 or an odd kernel size"):
+        DenoiserConfig(output_smoothing=2)

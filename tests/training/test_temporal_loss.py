@@ -1,0 +1,45 @@
+"""Velocity and acceleration terms of the training losses, against hand-computed values."""
+
+import pytest
+import torch
+
+from both2hands.training.config import BlendLossConfig, Stage1Config
+from both2hands.training.objectives import masked_difference_l1, temporal_l1
+
+
+def _ramp(values: list[float]) -> torch.Tensor:
+    """A batch of one ``(1, frames, 1, 1)`` sequence."""
+    return torch.tensor(values)[None, :, None, None]
+
+
+def test_differences_of_a_line_and_a_parabola():
+    frames = torch.arange(6.0)
+    none = torch.zeros(1, 6, dtype=torch.bool)
+    line, parabola = _ramp((2 * frames).tolist()), _ramp((frames**2).tolist())
+    zero = torch.zeros_like(line)
+    assert masked_difference_l1(line, zero, none, 1).item() == pytest.approx(2.0)
+    assert masked_difference_l1(line, zero, none, 2).item() == pytest.approx(0.0)
+    assert masked_difference_l1(parabola, zero, none, 2).item() == pytest.approx(2.0)
+    # Matching the target's motion costs nothing even when offset from it.
+    assert masked_difference_l1(line + 5.0, line, none, 1).item() == pytest.approx(0.0)
+
+
+def test_differences_that_touch_padding_do_not_count():
+    prediction = _ramp([0.0, 1.0, 2.0, 100.0])  # the last frame is padding
+    padding = torch.tensor([[False, False, False, True]])
+    zero = torch.zeros_like(prediction)
+    assert masked_difference_l1(prediction, zero, padding, 1).item() == pytest.approx(1.0)
+    assert masked_difference_l1(prediction, zero, padding, 2).item() == pytest.approx(0.0)
+
+
+def test_weights_and_validation():
+    zigzag = _ramp([0.0, 1.0, 0.0, 1.0, 0.0])
+    smooth = torch.zeros_like(zigzag)
+    none = torch.zeros(1, 5, dtype=torch.bool)
+    # |first differences| = 1 everywhere; |second differences| = 2 everywhere.
+    assert temporal_l1(zigzag, smooth, none, 0.5, 0.25).item() == pytest.approx(0.5 + 0.5)
+    assert temporal_l1(zigzag, smooth, none, 0.0, 0.0) is None
+    with pytest.raises(ValueError, match="stage1.velocity_loss and acceleration_loss"):
+        Stage1Config(velocity_loss=-1.0)
+    with pytest.raises(ValueError, match="use them with blend_loss.mode: ground_truth"):
+        BlendLossConfig(mode="paper", velocity_loss=1.0)
