@@ -150,9 +150,17 @@ def _cmd_generate(args: argparse.Namespace) -> None:
         )
 
 
-def _cmd_gate(args: argparse.Namespace) -> None:
+def _write_json(path: Path, content: dict) -> None:
     import json
 
+    from both2hands.motion.io import atomic_write
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as file:
+        file.write((json.dumps(content, indent=2) + "\n").encode())
+
+
+def _cmd_gate(args: argparse.Namespace) -> None:
     from both2hands import Both2HandsPipeline
     from both2hands.evaluation.gate import GATE_SPLITS, format_gate, run_gate
 
@@ -170,11 +178,36 @@ def _cmd_gate(args: argparse.Namespace) -> None:
     )
     print(format_gate(report))
     if args.out is not None:
-        args.out.parent.mkdir(parents=True, exist_ok=True)
-        args.out.write_text(json.dumps(report.to_dict(), indent=2) + "\n")
+        _write_json(args.out, report.to_dict())
+
+
+def _cmd_real(args: argparse.Namespace) -> None:
+    from both2hands import Both2HandsPipeline
+    from both2hands.evaluation.real import format_real_report, real_motion_report
+
+    if args.gate or args.data is not None:
+        raise CommandError("--real scores real files on their own; drop --gate and --data.")
+    pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
+    report = real_motion_report(
+        pipe,
+        args.real,
+        sampler=args.sampler or "dpm",
+        num_steps=args.num_steps,
+        guidance=args.guidance,
+        precision=args.precision,
+    )
+    print(format_real_report(report))
+    if args.out is not None:
+        _write_json(args.out, report.to_dict())
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
+    if args.real:
+        return _cmd_real(args)
+    if args.data is None:
+        raise CommandError(
+            "--data: give the synthetic dataset folder (or --real FILE ... for real files)."
+        )
     if args.gate:
         return _cmd_gate(args)
     from both2hands.evaluation.protocol import ProtocolConfig, run_protocol
@@ -408,12 +441,16 @@ def build_parser() -> argparse.ArgumentParser:
     train.set_defaults(handler=_cmd_train)
 
     evaluate = commands.add_parser(
-        "evaluate", help="run the evaluation protocol (R-precision, FID, ..., gesture accuracy)"
+        "evaluate",
+        help="run the evaluation protocol (R-precision, FID, ..., gesture accuracy), the gesture "
+        "gate (--gate) or the real-motion report (--real)",
     )
     evaluate.add_argument(
         "--checkpoint", type=Path, default=None, help="model folder (default: the shipped model)"
     )
-    evaluate.add_argument("--data", type=Path, required=True, help="synthetic dataset folder")
+    evaluate.add_argument(
+        "--data", type=Path, default=None, help="synthetic dataset folder (not with --real)"
+    )
     evaluate.add_argument(
         "--evaluator", type=Path, default=None, help="evaluator folder (default: the shipped one)"
     )
@@ -437,6 +474,16 @@ def build_parser() -> argparse.ArgumentParser:
         type=Path,
         default=None,
         help="body the gate's novel prompts are generated on (default examples/body.npz)",
+    )
+    evaluate.add_argument(
+        "--real",
+        nargs="+",
+        default=None,
+        metavar="FILE",
+        help="instead of the protocol, the real-motion report on files with real hands: BOTH57M "
+        ".p (every clip, or FILE.p#INDEX; each generated with its first hand text) or AMASS .npz "
+        "(generated from the body alone): jerk, joint-angle range, MPJRE and L2 against the real "
+        "hands, beside the flat-hand and mean-pose baselines (seed 0)",
     )
     evaluate.add_argument("--sampler", choices=("ddpm", "ddim", "dpm"), default=None)
     evaluate.add_argument(
@@ -465,7 +512,9 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="a smoke test: 64 clips, 3 replications (about 2 minutes on 2 CPU cores)",
     )
-    evaluate.add_argument("--out", type=Path, default=None, help="write results.json here")
+    evaluate.add_argument(
+        "--out", type=Path, default=None, help="write results.json (or the gate's or --real's JSON)"
+    )
     evaluate.set_defaults(handler=_cmd_evaluate)
 
     evaluator = commands.add_parser("evaluator", help="the evaluator networks used by `evaluate`")

@@ -1,7 +1,9 @@
-"""Measure a model's gesture gate (default: the shipped model): is the requested hand shape there?
+"""Measure a model's gesture gate (default: the shipped model): is each hand's request met?
 
-A thin wrapper of ``both2hands.evaluation.gate`` (the same as ``both2hands evaluate --gate``);
-see that module for what is scored. Prints one line per figure, and per split three breakdowns.
+Does each hand do what its text asks, and move like a hand while it does? A thin wrapper of ``both2hands.evaluation.gate`` (the same as ``both2hands evaluate --gate``);
+see that module for what is scored. Prints per split the breakdowns, a table of the model's row,
+its wrong-text control and the reference rows (real, static template, snapped) beside the chance
+levels, and the gate and shape-only figures; ``--out`` writes all of it, request by request.
 
 Usage: python scripts/check_gestures.py [--checkpoint DIR] [--data data/synthetic] [--max-clips 150]
        [--sampler dpm] [--steps N] [--guidance S] [--precision float32|bfloat16] [--seed 0]

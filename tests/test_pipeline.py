@@ -78,7 +78,7 @@ def test_long_input_is_windowed_without_seams(pipeline, monkeypatch):
         rotation[:, 1, 2], rotation[:, 2, 1] = -torch.sin(angle), torch.sin(angle)
         hands = torch.zeros(count, 1, frames, 30, 9)
         hands[..., 3:] = rotation[:, None, None, None, :2, :].reshape(count, 1, 1, 1, 6)
-        return {"both2hands": hands}
+        return {"both2hands": hands}, None  # the rows, in the windows' own frames
 
     monkeypatch.setattr("both2hands.generation._sample_batch", disagreeing_windows)
     monkeypatch.setattr("both2hands.pipeline._WINDOWS_PER_CHUNK", 2)  # several chunks, too
