@@ -178,7 +178,16 @@ def _cmd_gate(args: argparse.Namespace) -> None:
     )
     print(format_gate(report))
     if args.out is not None:
-        _write_json(args.out, report.to_dict())
+        _write_json(args.out, {**report.to_dict(), "provenance": _provenance(args)})
+
+
+def _provenance(args: argparse.Namespace, files: list[str] | None = None) -> dict:
+    """SHA-256 digests of the model, the dataset and the real files a result was computed on."""
+    from both2hands.evaluation.provenance import provenance
+    from both2hands.pipeline import DEFAULT_MODEL_PATH
+
+    real = {f"file_{k}": path.split("#")[0] for k, path in enumerate(files or [])}
+    return provenance(model=args.checkpoint or DEFAULT_MODEL_PATH, data=args.data, **real)
 
 
 def _cmd_real(args: argparse.Namespace) -> None:
@@ -198,7 +207,7 @@ def _cmd_real(args: argparse.Namespace) -> None:
     )
     print(format_real_report(report))
     if args.out is not None:
-        _write_json(args.out, report.to_dict())
+        _write_json(args.out, {**report.to_dict(), "provenance": _provenance(args, args.real)})
 
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
@@ -505,7 +514,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=int,
         default=None,
         help="replications that also measure MultiModality, 100 conditions x 30 samples each "
-        "(default 2; 0 skips it; about 3.5 minutes each for the shipped model on 2 CPU cores)",
+        "(default 5; 0 skips it)",
     )
     evaluate.add_argument(
         "--quick",
