@@ -211,3 +211,19 @@ def test_cli_evaluate_needs_data_unless_real(capsys) -> None:
 
     assert cli.main(["evaluate", "--gate"]) == 2
     assert "--data" in capsys.readouterr().err
+
+
+def test_check_gestures_script_prints_and_writes_the_gate(
+    load_script, tiny_model, tiny_dataset, tmp_path, capsys
+):
+    import json
+
+    out = tmp_path / "gate.json"
+    load_script("check_gestures").main(
+        ["--checkpoint", str(tiny_model), "--data", str(tiny_dataset), "--max-clips", "3"]
+        + ["--steps", "2", "--out", str(out)]
+    )
+    printed = capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert set(figures["splits"]) == {"test", "test_heldout_phrasing"}
+    assert printed.rstrip().endswith(f"novel prompts: {figures['novel_hits']}/6")
