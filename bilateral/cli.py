@@ -65,7 +65,7 @@ def _cmd_predict(args: argparse.Namespace) -> None:
 
 def _cmd_evaluate(args: argparse.Namespace) -> None:
     from bilateral.metrics import evaluate_model, format_results
-    from both2hands.motion.io import atomic_write
+    from both2hands.files import atomic_write
 
     if args.replications < 1:
         raise CommandError(f"--replications must be at least 1, got {args.replications}.")

@@ -32,6 +32,7 @@ from torch import nn
 from both2hands.config import ConfigError, check_guidance, config_from_dict, config_to_dict
 from both2hands.diffusion import DiffusionConfig
 from both2hands.geometry import NormalizationStats, Skeleton
+from both2hands.geometry.joint_limits import check_joint_limits
 from both2hands.models import BlenderConfig, DenoiserConfig
 
 __all__ = [
@@ -100,9 +101,14 @@ class ModelConfig:
     """The frame the networks see each window in (``both2hands.geometry.frames``): ``"world"``,
     the clip's own frame turned Y-up (models trained before canonical frames), or
     ``"canonical"``: Y-up, the window's first pelvis at the origin, its heading along +z."""
+    joint_limits: tuple[float, ...] | None = None
+    """The largest rotation (degrees) of each of the 30 hand joints in the output
+    (``both2hands.geometry.joint_limits``): training sets it to the training data's largest angle
+    plus a margin unless the recipe gives one. None: no limit (models trained before limits)."""
 
     def __post_init__(self) -> None:
         check_guidance(self.guidance)
+        check_joint_limits(self.joint_limits)
         if self.frame not in FRAMES:
             raise ValueError(f"frame must be one of {', '.join(FRAMES)}, got {self.frame!r}.")
         if not self.hand_projection and self.blender.residual == "text":

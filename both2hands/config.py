@@ -54,6 +54,13 @@ def _dataclass_type(annotation: Any) -> type | None:
     return None
 
 
+def _is_tuple(annotation: Any) -> bool:
+    """Whether ``annotation`` is a tuple type, or a union (e.g. ``tuple[...] | None``) with one."""
+    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
+        return any(_is_tuple(option) for option in typing.get_args(annotation))
+    return typing.get_origin(annotation) is tuple
+
+
 def _check_keys(cls: type, data: Any, source: str, prefix: str = "") -> None:
     """Raise ``ConfigError`` naming ``source`` for the first key of ``data`` (recursively into
     nested dataclass sections) that ``cls`` does not have."""
@@ -86,7 +93,7 @@ def config_from_dict(
         nested = _dataclass_type(hints[name])
         if nested is not None and isinstance(value, Mapping):
             value = config_from_dict(nested, value, source, prefix=f"{prefix}{name}.")
-        elif isinstance(value, list) and typing.get_origin(hints[name]) is tuple:
+        elif isinstance(value, list) and _is_tuple(hints[name]):
             value = tuple(value)
         values[name] = value
     try:

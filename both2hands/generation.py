@@ -26,12 +26,21 @@ import torch
 
 from both2hands.checkpoint import LoadedModel
 from both2hands.diffusion import MotionDiffusion
+from both2hands.geometry import hand_pose_from_global
 from both2hands.geometry.frames import CanonicalFrame, window_frames
+from both2hands.geometry.joint_limits import limit_hand_pose
 from both2hands.motion.windows import generation_starts, overlap_add
 from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import blend, sample_branches
 
-__all__ = ["GENERATED_ROWS", "HandRequest", "HandRows", "SamplingSettings", "generate_hands"]
+__all__ = [
+    "GENERATED_ROWS",
+    "HandRequest",
+    "HandRows",
+    "SamplingSettings",
+    "generate_hands",
+    "local_hand_pose",
+]
 
 GENERATED_ROWS = ("text_branch", "body_branch", "both2hands")
 """The hands one sampling run gives: the text branch projected onto the body (``X_T``), the body
@@ -330,6 +339,13 @@ def generate_hands(
                 )
         results.append(HandRows(**{row: rows.get(row) for row in GENERATED_ROWS}))
     return results
+
+
+def local_hand_pose(model: LoadedModel, hands: torch.Tensor, body: torch.Tensor) -> torch.Tensor:
+    """Return the SMPL-H hand joints ``(samples, frames, 30, 3)`` (axis-angle, float64) of one
+    request's physical global hands ``(samples, frames, 30, 9)`` on its ``body``
+    ``(frames, 22, 9)``, each joint within the model's ``joint_limits``."""
+    return limit_hand_pose(hand_pose_from_global(hands, body), model.config.joint_limits)
 
 
 def _join(

@@ -25,8 +25,7 @@ import torch
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
 from both2hands.config import check_guidance, check_precision
 from both2hands.diffusion import MotionDiffusion
-from both2hands.generation import HandRequest, SamplingSettings, generate_hands
-from both2hands.geometry import hand_pose_from_global
+from both2hands.generation import HandRequest, SamplingSettings, generate_hands, local_hand_pose
 from both2hands.motion import Motion, load_motion, resample
 
 if TYPE_CHECKING:
@@ -79,12 +78,9 @@ class GenerationResult:
 
 def neutral_body(num_frames: int, fps: float = 30.0) -> Motion:
     """Return a still body at rest, arms hanging (the synthetic data's rest pose), for text-only use."""
-    from both2hands.motion.synthetic.body import ARM_TARGETS, arm_rotations
+    from both2hands.geometry.rest_pose import rest_body_pose
 
-    body_pose = np.zeros((21, 3))
-    for side, joints in (("left", (13, 16, 18, 20)), ("right", (14, 17, 19, 21))):
-        rest = arm_rotations(np.array(ARM_TARGETS["rest"]), side)  # collar, shoulder, elbow, wrist
-        body_pose[[joint - 1 for joint in joints]] = rest
+    body_pose = rest_body_pose()
     return Motion(
         root_translation=np.zeros((num_frames, 3)),
         root_orient=np.zeros((num_frames, 3)),
@@ -345,7 +341,9 @@ class Both2HandsPipeline:
         self, motion: Motion, at_model_rate: Motion, request: HandRequest, hands: torch.Tensor
     ) -> list[Motion]:
         """Return the input ``motion`` with each sample's hands, at its own rate and length."""
-        hand_pose = hand_pose_from_global(hands, request.body).float()  # (samples, frames, 30, 3)
+        hand_pose = local_hand_pose(
+            self.model, hands, request.body
+        ).float()  # (samples, frames, 30, 3)
         outputs = []
         for sample in hand_pose.numpy().astype(np.float64):
             generated = at_model_rate.with_hands(sample)

@@ -68,7 +68,13 @@ def load_script() -> Callable[[str], ModuleType]:
     return _load_script
 
 
-def write_tiny_model(folder: Path, window: int = 40, seed: int = 0, frame: str = "world") -> Path:
+def write_tiny_model(
+    folder: Path,
+    window: int = 40,
+    seed: int = 0,
+    frame: str = "world",
+    joint_limits: tuple[float, ...] | None = None,
+) -> Path:
     """Write a model folder of tiny random networks (tiny-clip text encoder) and return it."""
     import torch
 
@@ -86,6 +92,7 @@ def write_tiny_model(folder: Path, window: int = 40, seed: int = 0, frame: str =
         text_encoder={"name": "tiny-clip"},
         window=window,
         frame=frame,
+        joint_limits=joint_limits,
     )
     networks = {
         "body_denoiser": HandDenoiser(config.body_denoiser),

@@ -21,8 +21,13 @@ import torch
 
 from both2hands.checkpoint import LoadedModel
 from both2hands.evaluation.features import motions_features
-from both2hands.generation import GENERATED_ROWS, HandRequest, SamplingSettings, generate_hands
-from both2hands.geometry import hand_pose_from_global
+from both2hands.generation import (
+    GENERATED_ROWS,
+    HandRequest,
+    SamplingSettings,
+    generate_hands,
+    local_hand_pose,
+)
 from both2hands.motion import Motion
 
 __all__ = ["GENERATED_ROWS", "Condition", "generate_rows"]
@@ -88,7 +93,7 @@ def generate_rows(
     rows = generate_hands(model, requests, num_samples, settings, seed, noise, batch_size)
     return {
         row: [
-            hand_pose_from_global(getattr(hands, row), body).numpy()
+            local_hand_pose(model, getattr(hands, row), body).numpy()
             for hands, body in zip(rows, bodies, strict=True)
         ]
         for row in GENERATED_ROWS

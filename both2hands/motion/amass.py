@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
+from both2hands.files import atomic_write
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
-from both2hands.motion.io import atomic_write
 from both2hands.motion.motion import POSES_DIM, Motion, with_up_axis
 
 __all__ = ["FRAME_RATE_KEYS", "load_amass", "save_amass"]

@@ -25,9 +25,9 @@ import numpy as np
 import roma
 import torch
 
+from both2hands.files import atomic_write
 from both2hands.geometry import JOINT_NAMES, PARENTS, Skeleton
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
-from both2hands.motion.io import atomic_write
 from both2hands.motion.motion import Motion
 
 __all__ = ["BVH_ROTATION_ORDER", "BvhMotion", "load_bvh", "save_bvh"]

@@ -1,4 +1,5 @@
-"""Open any supported motion source from one spec string, and write output files atomically.
+"""Open any supported motion source from one spec string (``atomic_write`` is re-exported from
+``both2hands.files``).
 
 Spec syntax (``load_motion``):
 
@@ -12,40 +13,15 @@ A path whose own name contains ``#`` still works: the whole spec is tried as a p
 
 from __future__ import annotations
 
-import os
-import uuid
-from collections.abc import Iterator
-from contextlib import contextmanager
 from pathlib import Path
-from typing import BinaryIO
 
+from both2hands.files import atomic_write
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
 from both2hands.motion.motion import UP_AXIS_CHOICES, Motion, with_up_axis
 
 __all__ = ["atomic_write", "load_motion", "parse_motion_spec"]
 
 _PICKLE_SUFFIXES = (".p", ".pkl")
-
-
-@contextmanager
-def atomic_write(path: Path) -> Iterator[BinaryIO]:
-    """Yield a binary file that replaces ``path`` when the block ends without error.
-
-    The data goes to a hidden temporary file in the same folder (so the final ``os.replace`` is an
-    atomic rename on one file system), flushed to disk first; on any error the temporary file is
-    removed and ``path`` is left as it was.
-    """
-    if not path.parent.is_dir():
-        raise FileNotFoundError(f"{path}: the output folder {path.parent} does not exist.")
-    temporary = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    try:
-        with open(temporary, "xb") as file:
-            yield file
-            file.flush()
-            os.fsync(file.fileno())
-        os.replace(temporary, path)
-    finally:
-        temporary.unlink(missing_ok=True)
 
 
 def parse_motion_spec(spec: str | Path) -> tuple[Path, int | None]:
@@ -91,7 +67,7 @@ def load_motion(spec: str | Path, up_axis: str = "auto") -> Motion:
     )
 
 
-# The format modules import ``atomic_write`` from here, so their loaders are imported on use.
+# Each format's loader is imported on use: opening one format does not import the others.
 def _load_amass(path: Path, index: int | None, up_axis: str) -> Motion:
     from both2hands.motion.amass import load_amass
 

@@ -37,6 +37,7 @@ from both2hands.checkpoint import save_model_folder
 from both2hands.config import ConfigError
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
+from both2hands.geometry.joint_limits import joint_limits_of
 from both2hands.models import CrossAttentionBlender, HandDenoiser
 from both2hands.motion import Motion
 from both2hands.training.config import (
@@ -161,6 +162,8 @@ class _Run:
     """Sampling weight of each window (``data.balance_gestures``); None: uniform."""
     sampled: SampledBranchOutputs | None = None
     """Stage-2 branch outputs (``stage2.inputs: sampled``), once built."""
+    joint_limits: tuple[float, ...] | None = None
+    """The exported model's hand joint limits: the recipe's, else the training data's."""
 
 
 def _load_motions(config: TrainConfig) -> list[Motion]:
@@ -296,7 +299,7 @@ def _export(run: _Run, ema_denoisers: EMAModel, ema_blender: EMAModel, stage: in
     try:
         save_model_folder(
             run.folder.model_dir,
-            run.config.model,
+            replace(run.config.model, joint_limits=run.joint_limits),
             {
                 "body_denoiser": run.body_denoiser,
                 "text_denoiser": run.text_denoiser,
@@ -356,6 +359,8 @@ def _prepare_run(
         skeleton=skeleton,
         folder=TrainingRun(config.output_dir, accelerator),
         window_weights=bank.window_weights(balance) if balance > 0 else None,
+        joint_limits=config.model.joint_limits
+        or joint_limits_of([motion.hand_pose for motion in motions]),
     )
 
 

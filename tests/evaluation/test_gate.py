@@ -219,10 +219,11 @@ def test_check_gestures_script_prints_and_writes_the_gate(
     import json
 
     out = tmp_path / "gate.json"
-    load_script("check_gestures").main(
+    status = load_script("check_gestures").main(
         ["--checkpoint", str(tiny_model), "--data", str(tiny_dataset), "--max-clips", "3"]
-        + ["--steps", "2", "--out", str(out)]
+        + ["--num-steps", "2", "--out", str(out)]
     )
+    assert status == 0
     printed = capsys.readouterr().out
     figures = json.loads(out.read_text())
     assert set(figures["splits"]) == {"test", "test_heldout_phrasing"}

@@ -16,7 +16,13 @@ def test_binomial_start_cancels_an_alternation_and_keeps_a_line():
     assert conv(alternation).abs().max() == 0.0
     line = torch.arange(8.0).expand(1, 2, 8)
     torch.testing.assert_close(conv(line), line[..., 1:-1])  # a straight line passes unchanged
-    assert [float(w) for w in _binomial_smoother(1, 5).weight.detach()[0, 0] * 16] == [1, 4, 6, 4, 1]
+    assert [float(w) for w in _binomial_smoother(1, 5).weight.detach()[0, 0] * 16] == [
+        1,
+        4,
+        6,
+        4,
+        1,
+    ]
 
 
 def test_smoothed_denoiser_output_ignores_what_padding_holds():

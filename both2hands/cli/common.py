@@ -1,0 +1,73 @@
+"""What the commands share: the one-line error, the argument parser that prints one line, and
+options used by more than one command."""
+
+from __future__ import annotations
+
+import argparse
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NoReturn
+
+from both2hands.config import PRECISIONS
+
+EXIT_USAGE = 2
+SAMPLERS = ("ddpm", "ddim", "dpm")
+
+
+class CommandError(Exception):
+    """A user-facing failure: printed as one line, exit status 2."""
+
+
+class OneLineArgumentParser(argparse.ArgumentParser):
+    """An ``ArgumentParser`` whose usage errors are one line on stderr (exit status 2), naming
+    the flag and what was expected, without the usage block."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def parse_arguments(parser: argparse.ArgumentParser, argv: Sequence[str] | None):
+    """Return ``parser.parse_args(argv)``, or the exit status where it exits (``--help``,
+    ``--version``: 0; a usage error: 2, its line already printed)."""
+    try:
+        return parser.parse_args(argv)
+    except SystemExit as exit:
+        return int(exit.code or 0)
+
+
+def add_precision(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--precision",
+        choices=PRECISIONS,
+        default="float32",
+        help="the denoisers' arithmetic: bfloat16 autocast is faster on CPUs with bfloat16 "
+        "instructions and on GPUs, with slightly different results (default float32)",
+    )
+
+
+def add_checkpoint(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--checkpoint", type=Path, default=None, help="model folder (default: the shipped model)"
+    )
+
+
+def resolve_device(name: str) -> str:
+    """``auto`` → ``cuda`` where there is one, else ``cpu``; ``cuda`` without one is refused."""
+    import torch
+
+    if name == "auto":
+        return "cuda" if torch.cuda.is_available() else "cpu"
+    if name == "cuda" and not torch.cuda.is_available():
+        raise CommandError("--device cuda: no CUDA device is available; use --device cpu or auto.")
+    return name
+
+
+def write_json(path: Path, content: dict) -> None:
+    """Write ``content`` as indented JSON, atomically (the file is complete or absent)."""
+    import json
+
+    from both2hands.files import atomic_write
+
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with atomic_write(path) as file:
+        file.write((json.dumps(content, indent=2) + "\n").encode())

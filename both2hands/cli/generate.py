@@ -1,0 +1,201 @@
+"""``both2hands generate``: two-hand motion for a text and/or a body motion."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from both2hands.cli.common import (
+    SAMPLERS,
+    CommandError,
+    add_checkpoint,
+    add_precision,
+    resolve_device,
+)
+
+
+def register(commands: argparse._SubParsersAction) -> None:
+    """Add the ``generate`` command to ``commands``."""
+    generate = commands.add_parser(
+        "generate",
+        help="generate two-hand motion for a text and/or a body motion",
+        description="Writes the body file's AMASS layout with generated hands in poses[:, 66:156]; "
+        "every other key of the input is kept. Without --body, the hands are generated on a still "
+        "neutral body of --frames frames.",
+    )
+    generate.add_argument("--text", default=None, help='what the hands do, e.g. "make a fist"')
+    generate.add_argument(
+        "--body", default=None, help="AMASS SMPL+H .npz, or FILE.p#INDEX / DATASET_FOLDER#INDEX"
+    )
+    generate.add_argument(
+        "--up-axis",
+        choices=("auto", "y", "z"),
+        default="auto",
+        help="the body file's up axis (default auto: read from the body; AMASS files are "
+        "usually Z-up); the output keeps the file's own frame",
+    )
+    generate.add_argument(
+        "--out", required=True, type=Path, help="output .npz (K samples: NAME_000.npz, ...)"
+    )
+    add_checkpoint(generate)
+    generate.add_argument(
+        "--sampler",
+        choices=SAMPLERS,
+        default="dpm",
+        help="default dpm (DPM-Solver++)",
+    )
+    generate.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help="sampler steps (default: ddpm 1000, ddim 50, dpm 20)",
+    )
+    generate.add_argument(
+        "--guidance",
+        type=float,
+        default=None,
+        help="text guidance scale (1: none, the paper; default: the model's, 2.5 for the shipped one)",
+    )
+    generate.add_argument(
+        "--num-samples", type=int, default=1, help="samples to generate (default 1)"
+    )
+    generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
+    generate.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
+    add_precision(generate)
+    generate.add_argument(
+        "--frames",
+        type=int,
+        default=None,
+        help="length of a text-only result (default: one window)",
+    )
+    generate.add_argument(
+        "--render", type=Path, default=None, help="also write a preview: .gif, .mp4 or .png"
+    )
+    generate.add_argument(
+        "--bvh", type=Path, default=None, help="also write the first sample as BVH"
+    )
+    generate.add_argument(
+        "--body-branch",
+        default="diffusion",
+        help="body branch: diffusion (the model's body denoiser, default) or an installed "
+        "plug-in such as bilateral",
+    )
+    generate.add_argument(
+        "--body-branch-checkpoint",
+        type=Path,
+        default=None,
+        help="model folder of the plug-in body branch (default: the one it ships)",
+    )
+    generate.add_argument(
+        "--text-encoder-checkpoint",
+        type=Path,
+        default=None,
+        help="where the CLIP ViT-L/14 weights are, for models trained with them",
+    )
+    generate.add_argument(
+        "--verbose", action="store_true", help="print timings (load, encode, sample, write)"
+    )
+    generate.add_argument("--quiet", action="store_true", help="no progress bar")
+    generate.set_defaults(handler=run)
+
+
+def check_args(args: argparse.Namespace) -> None:
+    if args.text is None and args.body is None:
+        raise CommandError("give --text, --body or both.")
+    if args.text is not None and not args.text.strip():
+        raise CommandError("--text is empty; describe the hands, e.g. --text 'make a fist'.")
+    if args.out.suffix != ".npz":
+        raise CommandError(
+            f"--out {args.out}: the output is an AMASS .npz file; use a name ending in .npz."
+        )
+    if args.render is not None:
+        from both2hands.render import SUFFIXES  # matplotlib only when a preview is asked for
+
+        if args.render.suffix not in SUFFIXES:
+            raise CommandError(
+                f"--render {args.render}: unknown suffix; expected one of {', '.join(SUFFIXES)}."
+            )
+    if args.bvh is not None and args.bvh.suffix != ".bvh":
+        raise CommandError(f"--bvh {args.bvh}: use a name ending in .bvh.")
+    if args.num_samples < 1:
+        raise CommandError(f"--num-samples must be at least 1, got {args.num_samples}.")
+    if args.body_branch != "diffusion":
+        from both2hands.branches import available_body_branches
+
+        installed = available_body_branches()
+        if args.body_branch not in installed:
+            raise CommandError(
+                f"--body-branch {args.body_branch}: no such body branch is installed "
+                f"(available: {', '.join(['diffusion', *installed])})."
+            )
+        if args.body is None:
+            raise CommandError(
+                f"--body-branch {args.body_branch} needs a body motion: pass --body."
+            )
+    if args.body_branch_checkpoint is not None and args.body_branch == "diffusion":
+        raise CommandError(
+            "--body-branch-checkpoint is for a plug-in body branch; add --body-branch bilateral."
+        )
+
+
+def run(args: argparse.Namespace) -> None:
+    import time
+
+    from both2hands.motion import save_bvh
+    from both2hands.pipeline import Both2HandsPipeline
+
+    check_args(args)
+    clock = time.perf_counter()
+    body = None
+    if args.body is not None:
+        from both2hands.motion import load_motion
+
+        body = load_motion(args.body, up_axis=args.up_axis)
+        if args.verbose:
+            how = "detected" if args.up_axis == "auto" else "given"
+            print(
+                f"body {body.source}: {body.num_frames} frames at {body.fps:g} fps, "
+                f"{body.up_axis.upper()}-up ({how})"
+            )
+    pipe = Both2HandsPipeline.from_pretrained(
+        args.checkpoint,
+        device=resolve_device(args.device),
+        text_encoder_checkpoint=args.text_encoder_checkpoint,
+    )
+    body_branch = args.body_branch
+    if body_branch != "diffusion":
+        body_branch = pipe.body_branch(body_branch, args.body_branch_checkpoint)
+    load_seconds = time.perf_counter() - clock
+    result = pipe(
+        text=args.text,
+        body=body,
+        num_samples=args.num_samples,
+        seed=args.seed,
+        sampler=args.sampler,
+        num_steps=args.steps,
+        guidance=args.guidance,
+        num_frames=args.frames,
+        show_progress=not args.quiet,
+        body_branch=body_branch,
+        precision=args.precision,
+    )
+    clock = time.perf_counter()
+    written = result.save(args.out)
+    if args.bvh is not None:
+        save_bvh(args.bvh, result.motions[0], pipe.model.skeleton)
+        written.append(args.bvh)
+    if args.render is not None:
+        from both2hands.render import render_motion
+
+        title = args.text or "body-conditioned hands"
+        written.append(
+            render_motion(result.motions[0], args.render, skeleton=pipe.model.skeleton, title=title)
+        )
+    write_seconds = time.perf_counter() - clock
+    for path in written:
+        print(f"wrote {path}")
+    if args.verbose:
+        timings = {"load": load_seconds, **result.timings, "write": write_seconds}
+        print(
+            "timings: " + ", ".join(f"{name} {seconds:.2f} s" for name, seconds in timings.items())
+        )
