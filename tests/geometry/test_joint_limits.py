@@ -25,7 +25,8 @@ def test_limits_are_the_largest_angle_of_each_joint_plus_the_margin():
 def test_limiting_shortens_long_rotations_about_their_own_axis_and_keeps_the_rest():
     limits = [40.0] * 30
     pose = torch.zeros(5, 30, 3, dtype=torch.float64)
-    pose[:, 0] = torch.tensor([0.6, -0.8, 0.0]) * math.radians(100)  # 100 degrees about (0.6, -0.8, 0)
+    # 100 degrees about (0.6, -0.8, 0)
+    pose[:, 0] = torch.tensor([0.6, -0.8, 0.0]) * math.radians(100)
     pose[:, 1] = torch.tensor([0.0, 0.0, math.radians(25)])  # within the limit
     limited = limit_hand_pose(pose, limits)
     expected = torch.tensor([0.6, -0.8, 0.0], dtype=torch.float64) * math.radians(40)
@@ -36,7 +37,11 @@ def test_limiting_shortens_long_rotations_about_their_own_axis_and_keeps_the_res
 
 @pytest.mark.parametrize(
     "limits, message",
-    [([30.0] * 29, "30 angles"), ([30.0] * 29 + [0.0], r"joint_limits\[29\]"), ([200.0] * 30, "180")],
+    [
+        ([30.0] * 29, "30 angles"),
+        ([30.0] * 29 + [0.0], r"joint_limits\[29\]"),
+        ([200.0] * 30, "180"),
+    ],
 )
 def test_bad_limits_are_refused_naming_the_joint(limits, message):
     with pytest.raises(ValueError, match=message):
