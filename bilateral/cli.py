@@ -14,12 +14,10 @@ from pathlib import Path
 
 from bilateral import __version__
 from both2hands.cli import OneLineArgumentParser, parse_arguments
+from both2hands.cli.common import CommandError
+from both2hands.cli.limits import MAX_SAMPLES, check_count, check_seed
 
 EXIT_USAGE = 2
-
-
-class CommandError(Exception):
-    """A user-facing failure: printed as one line, exit status 2."""
 
 
 def _cmd_train(args: argparse.Namespace) -> None:
@@ -49,8 +47,8 @@ def _cmd_predict(args: argparse.Namespace) -> None:
         raise CommandError(
             f"--out {args.out}: the output is an AMASS .npz; use a name ending in .npz."
         )
-    if args.num_samples < 1:
-        raise CommandError(f"--num-samples must be at least 1, got {args.num_samples}.")
+    check_count(args.num_samples, "--num-samples", high=MAX_SAMPLES)
+    check_seed(args.seed)
     if not args.out.parent.is_dir():
         raise CommandError(f"--out {args.out}: the folder {args.out.parent} does not exist.")
     motion = load_motion(args.body)
@@ -67,8 +65,9 @@ def _cmd_evaluate(args: argparse.Namespace) -> None:
     from bilateral.metrics import evaluate_model, format_results
     from both2hands.files import atomic_write
 
-    if args.replications < 1:
-        raise CommandError(f"--replications must be at least 1, got {args.replications}.")
+    check_count(args.replications, "--replications")
+    check_count(args.max_clips, "--max-clips")
+    check_seed(args.seed)
     if not (Path(args.data) / "manifest.json").is_file():
         raise CommandError(
             f"--data {args.data}: not a synthetic dataset folder (no manifest.json)."

@@ -11,7 +11,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Literal
 
-from both2hands.config import load_config_file
+from both2hands.config import check_positive, load_config_file
+from both2hands.training.config import MAX_SEED
 
 __all__ = [
     "BilateralConfig",
@@ -81,6 +82,18 @@ class StageOneConfig:
     def __post_init__(self) -> None:
         if self.variant not in ("full", "baseline"):
             raise ValueError(f"variant must be 'full' or 'baseline', got {self.variant!r}.")
+        check_positive(
+            dim=self.dim,
+            heads=self.heads,
+            ff_dim=self.ff_dim,
+            srm_slots=self.srm_slots,
+            tmm_slots=self.tmm_slots,
+            memory_temperature=self.memory_temperature,
+            autoencoder_hidden=self.autoencoder_hidden,
+            discriminator_dim=self.discriminator_dim,
+        )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must lie in [0, 1), got {self.dropout}.")
         if self.dim % self.heads:
             raise ValueError(f"dim {self.dim} is not divisible by heads {self.heads}.")
         if not 0.0 <= self.memory_momentum <= 1.0:
@@ -119,6 +132,20 @@ class PSSConfig:
     smoothing_sigma: float = 2.0
     energy_regularization: float = 1.0
 
+    def __post_init__(self) -> None:
+        check_positive(
+            prototypes=self.prototypes,
+            noise_dim=self.noise_dim,
+            hidden=self.hidden,
+            sigma_w=self.sigma_w,
+            sigma_eps=self.sigma_eps,
+        )
+        for name in ("prior_steps", "prior_step_size", "posterior_steps", "posterior_step_size"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be non-negative, got {getattr(self, name)}.")
+        if self.smoothing_sigma < 0:
+            raise ValueError(f"smoothing_sigma must be non-negative, got {self.smoothing_sigma}.")
+
 
 @dataclass(frozen=True)
 class BilateralConfig:
@@ -130,6 +157,9 @@ class BilateralConfig:
     """Frames per window (paper: 64, as B2H and TED Hands)."""
     fps: float = 30.0
     """Frame rate the model works at; other inputs are resampled to it and back."""
+
+    def __post_init__(self) -> None:
+        check_positive(window=self.window, fps=self.fps)
 
 
 @dataclass(frozen=True)
@@ -144,6 +174,9 @@ class DataConfig:
     """Frames between window starts (B2H: 64-frame windows overlapping by 32)."""
     max_clips: int | None = None
     """Use only the first N clips (quick experiments, tests)."""
+
+    def __post_init__(self) -> None:
+        check_positive(stride=self.stride, max_clips=self.max_clips)
 
 
 @dataclass(frozen=True)
@@ -162,6 +195,11 @@ class PhaseConfig:
     schedule: Literal["cosine", "constant"] = "cosine"
 
     def __post_init__(self) -> None:
+        check_positive(lr=self.lr, batch_size=self.batch_size)
+        if self.steps < 0 or self.grad_clip < 0:
+            raise ValueError(
+                f"steps and grad_clip must be non-negative, got {self.steps} and {self.grad_clip}."
+            )
         if self.schedule not in ("cosine", "constant"):
             raise ValueError(f"schedule must be 'cosine' or 'constant', got {self.schedule!r}.")
 
@@ -195,9 +233,13 @@ class BilateralTrainConfig:
     output_dir: str = "runs/bilateral"
 
     def __post_init__(self) -> None:
-        for name in ("autoencoders", "stage_one", "stage_two"):
-            if getattr(self, name).steps < 0:
-                raise ValueError(f"{name}.steps must be non-negative.")
+        check_positive(
+            log_every=self.log_every,
+            checkpoint_every=self.checkpoint_every,
+            prototype_frames=self.prototype_frames,
+        )
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed must lie in [0, {MAX_SEED}], got {self.seed}.")
 
 
 def load_bilateral_train_config(path: str | Path) -> BilateralTrainConfig:

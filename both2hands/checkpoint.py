@@ -29,7 +29,13 @@ from safetensors import SafetensorError
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from both2hands.config import ConfigError, check_guidance, config_from_dict, config_to_dict
+from both2hands.config import (
+    ConfigError,
+    check_guidance,
+    check_positive,
+    config_from_dict,
+    config_to_dict,
+)
 from both2hands.diffusion import DiffusionConfig
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.geometry.joint_limits import check_joint_limits
@@ -70,6 +76,9 @@ def _text_denoiser_default() -> DenoiserConfig:
     return DenoiserConfig(text_dim=384)
 
 
+MAX_FPS = 1000.0
+"""The highest frame rate a model may work at (motion capture runs at up to a few hundred)."""
+
 FRAMES = ("world", "canonical")
 """The frames a model can see its windows in (``ModelConfig.frame``)."""
 
@@ -107,6 +116,16 @@ class ModelConfig:
     plus a margin unless the recipe gives one. None: no limit (models trained before limits)."""
 
     def __post_init__(self) -> None:
+        check_positive(window=self.window, fps=self.fps, clamp=self.clamp)
+        longest = min(
+            network.max_frames for network in (self.body_denoiser, self.text_denoiser, self.blender)
+        )
+        if self.window > longest:
+            raise ValueError(
+                f"window {self.window} is longer than the networks' max_frames {longest}."
+            )
+        if self.fps > MAX_FPS:
+            raise ValueError(f"fps must be at most {MAX_FPS:g}, got {self.fps}.")
         check_guidance(self.guidance)
         check_joint_limits(self.joint_limits)
         if self.frame not in FRAMES:
@@ -222,6 +241,8 @@ def read_folder_document(
         document = json.loads(config_path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as exception:
         raise error(f"{config_path}: corrupt JSON ({exception}).") from exception
+    except RecursionError:
+        raise error(f"{config_path}: nested too deeply to be a model config.") from None
     if not isinstance(document, dict) or document.get("format") != format_name:
         found = document.get("format") if isinstance(document, dict) else None
         raise error(
@@ -284,7 +305,35 @@ def load_weights(module: nn.Module, file: Path, error: type[ValueError] = Checkp
             raise error(
                 f"{file}: tensor {key!r} has shape {tuple(value.shape)}, the config expects {tuple(expected[key].shape)}."
             )
+        if value.is_floating_point() and not torch.isfinite(value).all():
+            raise error(f"{file}: tensor {key!r} holds NaN or infinite values.")
     module.load_state_dict(state)
+
+
+def _check_text_encoder(spec: dict[str, Any], config_path: Path) -> None:
+    """Raise ``CheckpointError`` naming ``config_path`` when the recorded text encoder is not an
+    installed one, or names a device this machine lacks (or one torch does not know)."""
+    from both2hands.text import available_text_encoders
+
+    name, device = spec.get("name"), spec.get("device")
+    if name not in available_text_encoders():
+        raise CheckpointError(
+            f"{config_path}: text_encoder.name is {name!r}; expected one of "
+            f"{', '.join(available_text_encoders())}."
+        )
+    if device is None:
+        return
+    try:
+        kind = torch.device(device).type
+    except (RuntimeError, TypeError):
+        raise CheckpointError(
+            f"{config_path}: text_encoder.device {device!r} is not a torch device."
+        ) from None
+    if kind == "cuda" and not torch.cuda.is_available():
+        raise CheckpointError(
+            f"{config_path}: text_encoder.device is {device!r} but no CUDA device is available; "
+            "remove the key to run the text encoder on the CPU."
+        )
 
 
 def load_model_folder(path: str | Path, device: torch.device | str = "cpu") -> LoadedModel:
@@ -293,6 +342,7 @@ def load_model_folder(path: str | Path, device: torch.device | str = "cpu") -> L
 
     path = Path(path)
     config = read_model_config(path)
+    _check_text_encoder(config.text_encoder, path / "config.json")
     networks: dict[str, nn.Module] = {
         "body_denoiser": HandDenoiser(config.body_denoiser),
         "text_denoiser": HandDenoiser(config.text_denoiser),

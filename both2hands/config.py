@@ -13,29 +13,38 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
+import reprlib
 import types
 import typing
 from collections.abc import Callable, Mapping
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any, Literal, TypeVar
 
 import yaml
 
 __all__ = [
     "BASE_KEY",
+    "MAX_GUIDANCE",
+    "MAX_NESTING",
     "PRECISIONS",
     "ConfigError",
     "check_guidance",
+    "check_positive",
     "check_precision",
     "config_from_dict",
     "config_to_dict",
     "load_config_file",
     "merge_config_dicts",
+    "one_line",
     "read_config_mapping",
 ]
 
 BASE_KEY = "base"
 """The top-level key of a config file that names the file it starts from."""
+
+MAX_NESTING = 32
+"""The deepest nesting of lists and mappings a free-form config value (``Any``) may have."""
 
 T = TypeVar("T")
 
@@ -52,13 +61,6 @@ def _dataclass_type(annotation: Any) -> type | None:
             if dataclasses.is_dataclass(option):
                 return option
     return None
-
-
-def _is_tuple(annotation: Any) -> bool:
-    """Whether ``annotation`` is a tuple type, or a union (e.g. ``tuple[...] | None``) with one."""
-    if typing.get_origin(annotation) in (typing.Union, types.UnionType):
-        return any(_is_tuple(option) for option in typing.get_args(annotation))
-    return typing.get_origin(annotation) is tuple
 
 
 def _check_keys(cls: type, data: Any, source: str, prefix: str = "") -> None:
@@ -82,10 +84,129 @@ def _check_keys(cls: type, data: Any, source: str, prefix: str = "") -> None:
             _check_keys(nested, value, source, prefix=f"{prefix}{name}.")
 
 
+_short_repr = reprlib.Repr()
+_short_repr.maxstring = _short_repr.maxother = 60
+
+
+def _describe(annotation: Any) -> str:
+    """Return what a value of ``annotation`` looks like in a config file, for messages."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        return " or ".join(_describe(option) for option in args)
+    if origin is Literal:
+        return "one of " + ", ".join(repr(choice) for choice in args)
+    if origin is tuple:
+        return "a list"
+    if origin in (dict, Mapping) or dataclasses.is_dataclass(annotation):
+        return "a mapping"
+    names = {
+        bool: "true or false",
+        int: "an integer",
+        float: "a finite number",
+        str: "a string",
+        type(None): "null",
+    }
+    return names.get(annotation, getattr(annotation, "__name__", str(annotation)))
+
+
+def _nesting(value: Any) -> int:
+    """Return how deeply lists and mappings nest in ``value`` (0: a scalar), without recursion;
+    stops counting past ``MAX_NESTING``."""
+    deepest, pending = 0, [(value, 0)]
+    while pending:
+        item, depth = pending.pop()
+        children = item.values() if isinstance(item, Mapping) else item
+        if isinstance(item, (Mapping, list, tuple)):
+            deepest = max(deepest, depth + 1)
+            if deepest > MAX_NESTING:
+                return deepest
+            pending.extend((child, depth + 1) for child in children)
+    return deepest
+
+
+def _checked(annotation: Any, value: Any) -> Any:
+    """Return ``value`` as a field of type ``annotation`` holds it (an int as a float, a list as
+    a tuple), or raise ``TypeError`` when it is not of that type."""
+    origin, args = typing.get_origin(annotation), typing.get_args(annotation)
+    if origin in (typing.Union, types.UnionType):
+        for option in args:
+            try:
+                return _checked(option, value)
+            except TypeError:
+                continue
+        raise TypeError
+    if origin is Literal:
+        if any(type(value) is type(choice) and value == choice for choice in args):
+            return value
+        raise TypeError
+    if annotation is Any or origin in (dict, Mapping) or annotation is dict:
+        if annotation is not Any and not isinstance(value, Mapping):
+            raise TypeError
+        if _nesting(value) > MAX_NESTING:
+            raise TypeError
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise TypeError
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_checked(args[0], item) for item in value)
+        if args and len(args) != len(value):
+            raise TypeError
+        return tuple(value) if not args else tuple(map(_checked, args, value))
+    if dataclasses.is_dataclass(annotation):
+        if isinstance(value, annotation):
+            return value
+        raise TypeError
+    if annotation is type(None):
+        if value is None:
+            return None
+        raise TypeError
+    if annotation is bool:
+        if isinstance(value, bool):
+            return value
+        raise TypeError
+    if annotation is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise TypeError
+    if annotation is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+        raise TypeError
+    if annotation is str:
+        if isinstance(value, str):
+            return value
+        raise TypeError
+    return value
+
+
+def _field_value(annotation: Any, value: Any, source: str, key: str) -> Any:
+    """Return a field's value checked against its annotation; raise ``ConfigError`` naming the
+    file, the key, what was expected and what was found."""
+    try:
+        return _checked(annotation, value)
+    except TypeError:
+        expected = _describe(annotation)
+        if (annotation is Any or isinstance(value, (Mapping, list))) and _nesting(
+            value
+        ) > MAX_NESTING:
+            found = f"a value nested more than {MAX_NESTING} levels deep"
+        else:
+            found = _short_repr.repr(value)
+        raise ConfigError(f"{source}: {key} must be {expected}, got {found}.") from None
+
+
 def config_from_dict(
     cls: type[T], data: Mapping[str, Any], source: str = "<dict>", prefix: str = ""
 ) -> T:
-    """Return ``cls(**data)`` with nested dataclasses built recursively; unknown keys raise."""
+    """Return ``cls(**data)`` with nested dataclasses built recursively.
+
+    Unknown keys raise, and so does a value that is not of its field's annotated type (a bool
+    must be ``true``/``false``, an int a whole number, a float a finite number, a ``Literal``
+    one of its choices, a free-form value nested at most ``MAX_NESTING`` deep); range checks
+    are the dataclasses' own (``__post_init__``). Every error is a ``ConfigError`` naming
+    ``source`` and the dotted key.
+    """
     _check_keys(cls, data, source, prefix)
     hints = typing.get_type_hints(cls)
     values = {}
@@ -93,13 +214,14 @@ def config_from_dict(
         nested = _dataclass_type(hints[name])
         if nested is not None and isinstance(value, Mapping):
             value = config_from_dict(nested, value, source, prefix=f"{prefix}{name}.")
-        elif isinstance(value, list) and _is_tuple(hints[name]):
-            value = tuple(value)
+        elif nested is None or not isinstance(value, nested):
+            value = _field_value(hints[name], value, source, f"{prefix}{name}")
         values[name] = value
     try:
         return cls(**values)
-    except (TypeError, ValueError) as error:
-        raise ConfigError(f"{source}: invalid {prefix or ''}{cls.__name__}: {error}") from error
+    except (TypeError, ValueError, ArithmeticError) as error:
+        section = f"{prefix.rstrip('.')}: " if prefix else ""
+        raise ConfigError(f"{source}: {section}{one_line(error)}") from None
 
 
 def config_to_dict(config: Any) -> dict[str, Any]:
@@ -128,6 +250,16 @@ def merge_config_dicts(
     return merged
 
 
+def one_line(error: BaseException) -> str:
+    """Return an exception's message on one line: a YAML error as ``line L, column C: problem``
+    (without the source excerpt), any other with its whitespace runs collapsed."""
+    if isinstance(error, yaml.MarkedYAMLError) and error.problem_mark is not None:
+        mark = error.problem_mark
+        problem = " ".join(str(error.problem or error.context or "syntax error").split())
+        return f"line {mark.line + 1}, column {mark.column + 1}: {problem}"
+    return " ".join(str(error).split())
+
+
 def _read_file(path: Path) -> dict[str, Any]:
     if not path.is_file():
         raise FileNotFoundError(f"{path}: config file not found.")
@@ -135,7 +267,9 @@ def _read_file(path: Path) -> dict[str, Any]:
         text = path.read_text()
         data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
     except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as error:
-        raise ConfigError(f"{path}: not a valid YAML/JSON config ({error}).") from error
+        raise ConfigError(f"{path}: not a valid YAML/JSON config ({one_line(error)}).") from None
+    except RecursionError:
+        raise ConfigError(f"{path}: nested too deeply to be a config.") from None
     data = {} if data is None else data
     if not isinstance(data, Mapping):
         raise ConfigError(f"{path}: config must be a mapping, got {type(data).__name__}.")
@@ -201,10 +335,27 @@ def load_config_file(
     return config_from_dict(cls, data, source=source)
 
 
+MAX_GUIDANCE = 100.0
+"""The largest classifier-free guidance scale accepted: far past any useful one, and below the
+scales at which the guided prediction overflows."""
+
+
 def check_guidance(value: float, name: str = "guidance") -> None:
-    """Raise ``ValueError`` unless a classifier-free guidance scale is positive (NaN is not)."""
-    if not value > 0:
-        raise ValueError(f"{name} must be positive (1: no guidance), got {value}.")
+    """Raise ``ValueError`` unless a classifier-free guidance scale is a number in
+    (0, ``MAX_GUIDANCE``] (NaN and infinity are not)."""
+    if not 0 < value <= MAX_GUIDANCE:
+        raise ValueError(
+            f"{name} must be a number above 0 and at most {MAX_GUIDANCE:g} (1: no guidance), "
+            f"got {value}."
+        )
+
+
+def check_positive(**values: float | None) -> None:
+    """Raise ``ValueError`` naming the first of ``values`` (by keyword) that is not above zero
+    (None passes: an optional value left unset)."""
+    for name, value in values.items():
+        if value is not None and not value > 0:
+            raise ValueError(f"{name} must be above 0, got {value}.")
 
 
 PRECISIONS = ("float32", "bfloat16")

@@ -9,11 +9,11 @@ to a common length, with a padding mask), projects the text branch onto the body
 and cross-fades the windows back into whole sequences.
 
 Noise. With ``noise="request"`` each request draws its initial noise from its own generator seeded
-with ``seed``, in the order a single-request call draws it, so a request gets the same hands
-alone or batched with others (up to float rounding of the shared batch; the ancestral steps of
-``ddpm`` draw from the batch's first request's generator, so for ``ddpm`` this holds for single
-requests only). With ``noise="batch"`` one generator draws every batch's noise in turn (the
-evaluation protocol's stream).
+with ``seed`` (or its own entry of a sequence of seeds), in the order a single-request call draws
+it, so a request gets the same hands alone or batched with others (up to float rounding of the
+shared batch; the ancestral steps of ``ddpm`` draw from the batch's first request's generator, so
+for ``ddpm`` this holds for single requests only). With ``noise="batch"`` one generator draws
+every batch's noise in turn (the evaluation protocol's stream).
 """
 
 from __future__ import annotations
@@ -143,9 +143,9 @@ class _RequestNoise:
         windows: dict[int, list[_Window]],
         num_samples: int,
         per_batch: int,
-        seed: int,
+        seeds: Sequence[int],
     ) -> None:
-        self.generators = [torch.Generator().manual_seed(seed) for _ in requests]
+        self.generators = [torch.Generator().manual_seed(seed) for seed in seeds]
         self.noise: dict[tuple[int, int], dict[str, torch.Tensor]] = {}
         for index, request in enumerate(requests):
             own = windows[index]
@@ -270,7 +270,7 @@ def generate_hands(
     requests: Sequence[HandRequest],
     num_samples: int = 1,
     settings: SamplingSettings | None = None,
-    seed: int = 0,
+    seed: int | Sequence[int] = 0,
     noise: Literal["request", "batch"] = "request",
     batch_size: int = 32,
 ) -> list[HandRows]:
@@ -281,7 +281,8 @@ def generate_hands(
         requests: the conditions, at the model's frame rate.
         num_samples: samples per request.
         settings: the sampler, steps, guidance, blending passes and precision.
-        seed: seeds all noise; the same arguments give the same hands.
+        seed: seeds all noise; the same arguments give the same hands. With ``noise="request"``
+            it may be a sequence, one seed per request.
         noise: ``"request"``: each request's own noise stream; ``"batch"``: one stream over the
             batches (module docstring).
         batch_size: windows × samples sampled in one batch (at least one window).
@@ -301,9 +302,15 @@ def generate_hands(
     for index, request in enumerate(requests):
         groups.setdefault(request.branches, []).extend(own[index])
     diffusion = MotionDiffusion(model.config.diffusion)
-    shared = torch.Generator().manual_seed(seed)
+    seeds = [seed] * len(requests) if isinstance(seed, int) else list(seed)
+    if len(seeds) != len(requests) or (noise == "batch" and not isinstance(seed, int)):
+        raise ValueError(
+            f"seed: one int, or one per request with noise='request'; got {len(seeds)} seeds "
+            f"for {len(requests)} requests."
+        )
+    shared = torch.Generator().manual_seed(seed if isinstance(seed, int) else 0)
     streams = (
-        _RequestNoise(requests, own, num_samples, per_batch, seed) if noise == "request" else None
+        _RequestNoise(requests, own, num_samples, per_batch, seeds) if noise == "request" else None
     )
     outputs: dict[tuple[int, int], dict[str, torch.Tensor]] = {}
     frames_of: dict[tuple[int, int], CanonicalFrame] = {}

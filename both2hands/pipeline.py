@@ -14,7 +14,7 @@ take the place of the body denoiser's samples before blending.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -55,11 +55,16 @@ class GenerationResult:
     motions: list[Motion]
     timings: dict[str, float] = field(default_factory=dict)
 
-    def save(self, path: str | Path) -> list[Path]:
+    def save(
+        self, path: str | Path, write: Callable[[Path, Motion], None] | None = None
+    ) -> list[Path]:
         """Write AMASS ``.npz`` files (atomically); several samples go to ``NAME_000.npz``, ...
 
         With one sample the file is ``path`` itself; with K samples they are ``path`` with
-        ``_000``, ``_001``, ... before the suffix. Return the paths written.
+        ``_000``, ``_001``, ... before the suffix. Return the paths written. Raises
+        ``ValueError`` and writes nothing when any sample's hands are not finite. ``write``
+        (default ``save_amass``) writes one file, e.g. ``both2hands.motion.io.save_like_source``
+        for the body file's own format.
         """
         from both2hands.motion import save_amass
 
@@ -71,8 +76,15 @@ class GenerationResult:
                 path.with_name(f"{path.stem}_{index:03d}{path.suffix}")
                 for index in range(len(self.motions))
             ]
+        for index, motion in enumerate(self.motions):
+            # Not expected once inputs and model folders are validated; never written if it is.
+            if not np.isfinite(motion.hand_pose).all():
+                raise ValueError(
+                    f"{targets[index]}: not written: the generated hands of sample {index} are "
+                    "not finite (NaN or infinity), so no file of this request was written."
+                )
         for motion, target in zip(self.motions, targets, strict=True):
-            save_amass(target, motion)
+            (write or save_amass)(target, motion)
         return targets
 
 
@@ -180,7 +192,7 @@ class Both2HandsPipeline:
         text: str | Sequence[str] | None = None,
         body: Motion | str | Path | Sequence[Motion | str | Path] | None = None,
         num_samples: int = 1,
-        seed: int = 0,
+        seed: int | Sequence[int] = 0,
         sampler: str = "dpm",
         num_steps: int | None = None,
         guidance: float | None = None,
@@ -201,7 +213,8 @@ class Both2HandsPipeline:
             body: a ``Motion``, an AMASS ``.npz`` path, ``FILE.p#INDEX`` / ``FOLDER#INDEX``, or
                 None for text-only generation on a still neutral body of ``num_frames`` frames.
             num_samples: samples per condition.
-            seed: random seed; the same seed gives the same result.
+            seed: random seed; the same seed gives the same result. A list call may give one
+                seed per condition: each then gets the hands it gets alone with its seed.
             sampler, num_steps: ``"dpm"`` (default, 20 steps), ``"ddim"`` (50) or ``"ddpm"``
                 (the paper's 1000 ancestral steps).
             guidance: classifier-free guidance scale of the text branch (1: none, the paper);
@@ -236,6 +249,11 @@ class Both2HandsPipeline:
                 )
         if num_samples < 1:
             raise ValueError(f"num_samples must be at least 1, got {num_samples}.")
+        seeds = [seed] * len(bodies) if isinstance(seed, int) else list(seed)
+        if len(seeds) != len(bodies):
+            raise ValueError(
+                f"Got {len(seeds)} seeds for {len(bodies)} conditions; pass one or equally many."
+            )
         settings = SamplingSettings(
             sampler, num_steps, guidance, blend_passes, precision, show_progress
         )
@@ -245,7 +263,7 @@ class Both2HandsPipeline:
             motions,
             [b is not None for b in bodies],
             num_samples,
-            seed,
+            seeds,
             settings,
             body_branch,
         )
@@ -294,16 +312,16 @@ class Both2HandsPipeline:
         motions: Sequence[Motion],
         has_body: Sequence[bool],
         num_samples: int,
-        seed: int,
+        seeds: Sequence[int],
         settings: SamplingSettings,
         body_branch: str | BodyBranch | None = "diffusion",
     ) -> list[GenerationResult]:
-        """Return one result per (text, motion) pair, all sampled in shared batches."""
+        """Return one result per (text, motion, seed), all sampled in shared batches."""
         timings: dict[str, float] = {}
         clock = time.perf_counter()
         prepared = [
             self._request(t, m, b, num_samples, seed, body_branch)
-            for t, m, b in zip(texts, motions, has_body, strict=True)
+            for t, m, b, seed in zip(texts, motions, has_body, seeds, strict=True)
         ]
         timings["encode"] = time.perf_counter() - clock
 
@@ -313,7 +331,7 @@ class Both2HandsPipeline:
             [request for request, _ in prepared],
             num_samples,
             settings,
-            seed=seed,
+            seed=list(seeds),
             noise="request",
             batch_size=_WINDOWS_PER_CHUNK * num_samples,
         )

@@ -9,7 +9,9 @@ facing the subject. Fingers have one colour each.
 
 Drawing uses matplotlib's Agg canvas directly (no pyplot), so it works without a display and does
 not change the backend of the calling process. Joint positions of all frames come from one batched
-forward-kinematics call. Outputs are written to a temporary file beside the target and renamed
+forward-kinematics call. An animation draws its still parts (panes, titles, legend) once and then,
+per frame, only the moving artists over a copy of them (blitting): text is most of the drawing
+cost, and it barely changes from frame to frame. Outputs are written to a temporary file beside the target and renamed
 into place, so a failure never leaves a partial file.
 """
 
@@ -22,20 +24,22 @@ import uuid
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
 
 import matplotlib
 import numpy as np
 import torch
+from matplotlib import font_manager
 from matplotlib.animation import AbstractMovieWriter, FFMpegWriter, PillowWriter
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
+from matplotlib.colors import to_rgb
 from matplotlib.figure import Figure
 from matplotlib.gridspec import GridSpec
 from matplotlib.patches import Polygon
-from PIL import Image
+from matplotlib.text import Text
+from PIL import Image, ImageDraw, ImageFont
 
 from both2hands.geometry import (
     JOINT_NAMES,
@@ -308,15 +312,18 @@ class _Cell:
         _clean(body)
         body.set_xlim(*scene.body_limits[:2])
         body.set_ylim(*scene.body_limits[2:])
+        # One collection, painted in this order: floor grid, body bones, hand bones (one draw
+        # call instead of three: per-call overhead is most of an animation frame's cost).
         side_of = [_side(j) for j in range(1, NUM_BODY_JOINTS)]
-        self.floor = body.add_collection(LineCollection([], colors="#e3e3e3", linewidths=0.8))
-        self.body_bones = body.add_collection(
-            LineCollection([], colors=[_SIDE_COLOURS[s] for s in side_of], linewidths=2.2)
-        )
         hand_sides = [_side(j) for j in range(NUM_BODY_JOINTS, len(PARENTS))] + ["left"] * 5
         hand_sides += ["right"] * 5
-        self.body_hands = body.add_collection(
-            LineCollection([], colors=[_SIDE_COLOURS[s] for s in hand_sides], linewidths=0.7)
+        floor_lines = scene.floor.shape[1]
+        self.body_lines = body.add_collection(
+            LineCollection(
+                [],
+                colors=["#e3e3e3"] * floor_lines + [_SIDE_COLOURS[s] for s in side_of + hand_sides],
+                linewidths=[0.8] * floor_lines + [2.2] * len(side_of) + [0.7] * len(hand_sides),
+            )
         )
         (self.head,) = body.plot([], [], "o", color=_SIDE_COLOURS["centre"], markersize=7)
         self.clock = body.text(
@@ -349,29 +356,41 @@ class _Cell:
                         linewidth=0.6,
                     )
                 ),
-                "metacarpals": axes.add_collection(
-                    LineCollection([], colors="#8c8c8c", linewidths=1.0)
-                ),
-                "fingers": axes.add_collection(
-                    LineCollection([], colors=np.repeat(_FINGER_COLOURS, 3), linewidths=2.4)
+                # Metacarpals (5, grey) then finger bones (15, by finger), one collection.
+                "bones": axes.add_collection(
+                    LineCollection(
+                        [],
+                        colors=["#8c8c8c"] * 5 + np.repeat(_FINGER_COLOURS, 3).tolist(),
+                        linewidths=[1.0] * 5 + [2.4] * 15,
+                    )
                 ),
                 "joints": axes.scatter(np.zeros(20), np.zeros(20), s=9, c=joint_colours, zorder=3),
                 "wrist": axes.plot([], [], "o", color="#333333", markersize=4, zorder=3)[0],
             }
 
+    def moving_artists(self) -> list:
+        """Return the artists ``show`` moves but the clock, in the order a full draw paints them."""
+        body = [self.body_lines, self.head]
+        panes = [body] + [list(artists.values()) for artists in self.hands.values()]
+        # A full draw paints each pane's artists by zorder, ties in the order they were added.
+        return [artist for pane in panes for artist in sorted(pane, key=lambda a: a.get_zorder())]
+
     def show(self, frame: int) -> None:
         """Move every artist to ``frame`` (an index into the scene's drawn frames)."""
         scene = self.scene
-        self.floor.set_segments(scene.floor[frame])
-        self.body_bones.set_segments(scene.body_bones[frame])
-        self.body_hands.set_segments(scene.body_hand_bones[frame])
+        self.body_lines.set_segments(
+            np.concatenate(
+                (scene.floor[frame], scene.body_bones[frame], scene.body_hand_bones[frame])
+            )
+        )
         self.head.set_data(scene.head[frame, :1], scene.head[frame, 1:])
         self.clock.set_text(f"{scene.times[frame]:.2f} s  #{scene.source_frames[frame]}")
         for side, artists in self.hands.items():
             hand = scene.hands[side]
             artists["palm"].set_xy(hand["palm"][frame])
-            artists["metacarpals"].set_segments(hand["metacarpals"][frame])
-            artists["fingers"].set_segments(hand["fingers"][frame])
+            artists["bones"].set_segments(
+                np.concatenate((hand["metacarpals"][frame], hand["fingers"][frame]))
+            )
             artists["joints"].set_offsets(hand["joints"][frame])
             artists["wrist"].set_data(hand["wrist"][frame, :1], hand["wrist"][frame, 1:])
 
@@ -457,9 +476,11 @@ def _ffmpeg_executable() -> str:
 class _GifWriter(PillowWriter):
     """A ``PillowWriter`` that quantises frames fast and keeps the frame rate exact.
 
-    Each frame is reduced to 256 colours with PIL's fast octree method as it is grabbed (about 8×
-    faster than the median cut PIL uses on save, and as good for line drawings). GIF delays are
-    whole centiseconds, so the delays alternate (3, 3, 4 cs at 30 fps) to keep the mean rate.
+    The first frame is reduced to 256 colours with PIL's fast octree method and every frame is
+    then mapped onto that palette as it is grabbed (the colours are the same in every frame: the
+    same artists, lines and background; re-quantising each frame would cost several times more).
+    GIF delays are whole centiseconds, so the delays alternate (3, 3, 4 cs at 30 fps) to keep the
+    mean rate.
     """
 
     def setup(self, fig: Figure, outfile: str, dpi: float | None = None) -> None:
@@ -467,26 +488,99 @@ class _GifWriter(PillowWriter):
         self._palette_frames: list[Image.Image] = []
 
     def grab_frame(self, **savefig_kwargs) -> None:
-        buffer = BytesIO()
-        self.fig.savefig(buffer, **{**savefig_kwargs, "format": "rgba", "dpi": self.dpi})
-        frame = Image.frombuffer("RGBA", self.frame_size, buffer.getbuffer(), "raw", "RGBA", 0, 1)
-        self._palette_frames.append(
-            frame.convert("RGB").quantize(256, method=Image.Quantize.FASTOCTREE)
-        )
+        """Keep the frame now on the figure's canvas (``_blit_frames`` drew it), quantised."""
+        frame = Image.frombuffer(
+            "RGBA", self.frame_size, self.fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1
+        ).convert("RGB")
+        if not self._palette_frames:
+            self._palette_frames.append(frame.quantize(256, method=Image.Quantize.FASTOCTREE))
+        else:
+            palette = self._palette_frames[0]
+            self._palette_frames.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
 
     def finish(self) -> None:
         ticks = np.round(np.arange(len(self._palette_frames) + 1) * 100.0 / self.fps)
         delays = (10 * np.maximum(np.diff(ticks), 1)).astype(int).tolist()
         first, *rest = self._palette_frames
+        # optimize=False: the shared palette is kept as it is (pruning it per frame is slow).
         first.save(
-            self.outfile, format="GIF", save_all=True, append_images=rest, duration=delays, loop=0
+            self.outfile,
+            format="GIF",
+            save_all=True,
+            append_images=rest,
+            duration=delays,
+            loop=0,
+            optimize=False,
         )
+
+
+class _Mp4Writer(FFMpegWriter):
+    """An ``FFMpegWriter`` that pipes the frame now on the canvas instead of re-drawing it."""
+
+    def grab_frame(self, **savefig_kwargs) -> None:
+        """Send the frame now on the figure's canvas (``_blit_frames`` drew it) to ffmpeg."""
+        self._proc.stdin.write(self.fig.canvas.buffer_rgba())
 
 
 def _movie_writer(suffix: str, fps: float) -> AbstractMovieWriter:
     if suffix == ".gif":
         return _GifWriter(fps=fps)
-    return FFMpegWriter(fps=fps, codec="h264", extra_args=["-preset", "veryfast", "-crf", "23"])
+    return _Mp4Writer(fps=fps, codec="h264", extra_args=["-preset", "veryfast", "-crf", "23"])
+
+
+class _TextStamp:
+    """Draws the text of a matplotlib ``Text`` artist with PIL, straight onto canvas pixels.
+
+    Same font, size, colour and anchor (left, top) as the artist; matplotlib renders text through
+    FreeType at several times the resolution and lays it out on every draw, which made the clock
+    label cost more than all the skeleton's lines together.
+    """
+
+    def __init__(self, text: Text, figure: Figure) -> None:
+        size = text.get_fontsize() * figure.dpi / 72
+        self.font = ImageFont.truetype(font_manager.findfont(text.get_fontproperties()), size)
+        x, y = text.get_transform().transform(text.get_position())
+        self.origin = (round(x), round(figure.bbox.height - y))
+        self.colour = np.array(to_rgb(text.get_color())) * 255
+
+    def draw(self, pixels: np.ndarray, label: str) -> None:
+        """Blend ``label`` into ``pixels`` ``(height, width, 4)`` uint8, anti-aliased."""
+        _, _, right, bottom = self.font.getbbox(label, anchor="la")
+        column, row = self.origin
+        right = min(right, pixels.shape[1] - column)
+        bottom = min(bottom, pixels.shape[0] - row)
+        if label == "" or right <= 0 or bottom <= 0:
+            return
+        mask = Image.new("L", (right, bottom))
+        ImageDraw.Draw(mask).text((0, 0), label, fill=255, font=self.font, anchor="la")
+        coverage = np.asarray(mask, dtype=np.float32)[..., None] / 255
+        region = pixels[row : row + bottom, column : column + right, :3]
+        region[:] = np.rint(region * (1 - coverage) + self.colour * coverage)
+
+
+def _blit_frames(figure: Figure, cell: _Cell, count: int) -> Iterator[int]:
+    """Yield ``0 .. count - 1`` with that frame drawn on ``figure``'s canvas.
+
+    The still parts are drawn once; each frame restores them and paints only the moving artists
+    on top, which matches a full draw except where a moving artist crosses a pane's border (the
+    border is painted under it instead of over it); the clock label is stamped with PIL.
+    """
+    artists = cell.moving_artists()
+    for artist in (*artists, cell.clock):
+        artist.set_animated(True)
+    canvas = figure.canvas
+    canvas.draw()
+    background = canvas.copy_from_bbox(figure.bbox)
+    clock = _TextStamp(cell.clock, figure)
+    pixels = np.asarray(canvas.buffer_rgba())
+    renderer = canvas.get_renderer()
+    for frame in range(count):
+        canvas.restore_region(background)
+        cell.show(frame)
+        for artist in artists:
+            artist.draw(renderer)
+        clock.draw(pixels, cell.clock.get_text())
+        yield frame
 
 
 def _check_suffix(out: Path, allowed: Sequence[str]) -> str:
@@ -559,8 +653,7 @@ def render_motion(
         _atomic_path(out) as temporary,
         writer.saving(figure, str(temporary), dpi),
     ):
-        for frame in range(frames.size):
-            cell.show(frame)
+        for _ in _blit_frames(figure, cell, frames.size):
             writer.grab_frame()
     return out
 

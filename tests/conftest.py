@@ -118,3 +118,21 @@ def tiny_model_folder(tmp_path_factory) -> Path:
 def tiny_model_writer() -> Callable[..., Path]:
     """Return ``write_tiny_model`` (a fixture: test modules cannot import a conftest)."""
     return write_tiny_model
+
+
+def _assert_refused(code: int, stderr: str, *names: str) -> str:
+    """Check a refused command: exit 2, one stderr line naming each of ``names``; return it."""
+    lines = stderr.splitlines()
+    assert code == 2, stderr
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr
+    for name in names:
+        assert name in lines[0], (name, lines[0])
+    return lines[0]
+
+
+@pytest.fixture(scope="session")
+def assert_refused() -> Callable[..., str]:
+    """Return ``assert_refused(code, stderr, *names)``: the exit status is 2 and stderr is one
+    line that names each of ``names`` (the file, key or flag), with no traceback."""
+    return _assert_refused

@@ -137,5 +137,5 @@ def test_default_guidance_is_the_models(tiny_model_folder):
     # A model that declares guidance 2.5 uses it when the call gives none.
     pipe.model = replace(pipe.model, config=replace(pipe.model.config, guidance=2.5))
     np.testing.assert_array_equal(pipe(**kwargs).hand_pose, guided)
-    with pytest.raises(ValueError, match="guidance must be positive"):
+    with pytest.raises(ValueError, match="guidance must be a number above 0"):
         pipe(guidance=0.0, **kwargs)

@@ -36,7 +36,14 @@ from bilateral.training.objectives import (
     StageTwoObjective,
 )
 from both2hands.motion import Motion
-from both2hands.training.run import TrainingRun, check_resume, seed_step, step_generator
+from both2hands.training.run import (
+    TrainingRun,
+    check_finite_loss,
+    check_finite_weights,
+    check_resume,
+    seed_step,
+    step_generator,
+)
 
 __all__ = ["PHASES", "train"]
 
@@ -275,15 +282,34 @@ def train(
     folder = TrainingRun(config.output_dir, accelerator)
     run = _Run(accelerator, config, data, networks, discriminator, folder)
     parts = _optimisation(run)
+    try:
+        _run_steps(run, parts, resume, stop_after, show_progress)
+    except BaseException:
+        folder.abandon()
+        raise
+    return folder.model_dir
+
+
+def _weights(run: _Run) -> dict[str, torch.nn.Module]:
+    return {**run.networks, "discriminator": run.discriminator}
+
+
+def _run_steps(
+    run: _Run, parts: _Optimisation, resume: bool, stop_after: int | None, show_progress: bool
+) -> None:
+    """Start or resume the run folder and train up to ``stop_after`` (or the end); stop with
+    ``TrainingStateError`` when the loss or the weights stop being finite."""
+    config, folder, accelerator = run.config, run.folder, run.accelerator
+    full = sum(getattr(config, name).steps for name in PHASES)
     step, prototypes_built = 0, False
     if folder.start(config, resume):
-        progress = folder.load_state()
-        step, prototypes_built = int(progress["step"]), bool(progress["prototypes_built"])
-    full = sum(getattr(config, name).steps for name in PHASES)
+        progress = folder.load_state(total_steps=full)
+        step, prototypes_built = progress["step"], bool(progress.get("prototypes_built"))
+        check_finite_weights(_weights(run), str(folder.state_dir))
     total = full if stop_after is None else min(stop_after, full)
     bar = tqdm(total=total, initial=step, desc="training", disable=not show_progress)
     folder.start_timer(step)
-    last = {}
+    last, exported = {}, False
     while step < total:
         phase = _phase_of(config, step)
         if phase == "stage_two" and not prototypes_built:
@@ -291,6 +317,7 @@ def train(
             prototypes_built = True
         losses, rate = _train_step(run, parts, step, phase)
         step += 1
+        check_finite_loss(float(losses["loss"].detach()), step, folder.saved_step)
         bar.update(1)
         if step % config.log_every == 0 or step == total:
             last = {name: float(value.detach()) for name, value in losses.items()}
@@ -298,12 +325,15 @@ def train(
             speed = folder.steps_per_second(step)
             folder.log({"step": step, "phase": phase, "lr": rate, "steps_per_s": speed, **last})
         if step % config.checkpoint_every == 0 or step == total:
+            check_finite_weights(_weights(run), f"training stopped at step {step}")
             _save(run, step, prototypes_built)
             _export(run, step, last)
+            exported = True
     if step == full and not prototypes_built:  # no stage-two steps: prototypes still needed
         _build_prototypes(run)
         _save(run, step, True)
         _export(run, step, last)
+    elif step == full and not exported:  # killed between the last save and its export
+        _export(run, step, last)
     bar.close()
     accelerator.wait_for_everyone()
-    return folder.model_dir

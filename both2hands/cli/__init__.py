@@ -11,7 +11,7 @@ import sys
 from collections.abc import Sequence
 
 from both2hands import __version__
-from both2hands.cli import data, evaluate, evaluator, generate, render, train
+from both2hands.cli import app, data, evaluate, evaluator, generate, render, train
 from both2hands.cli.common import (
     EXIT_USAGE,
     CommandError,
@@ -21,7 +21,7 @@ from both2hands.cli.common import (
 
 __all__ = ["EXIT_USAGE", "CommandError", "OneLineArgumentParser", "build_parser", "main"]
 
-COMMANDS = (generate, render, train, evaluate, evaluator, data)
+COMMANDS = (generate, render, train, evaluate, evaluator, data, app)
 
 
 def build_parser() -> OneLineArgumentParser:
@@ -37,14 +37,15 @@ def build_parser() -> OneLineArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; return the exit status (0 success, 2 bad input)."""
+    """Run the command line; return the exit status (0 success, 2 bad input, or the handler's
+    own: 1 when ``generate`` on a folder had files that failed)."""
     import subprocess
 
     args = parse_arguments(build_parser(), argv)
     if isinstance(args, int):
         return args
     try:
-        args.handler(args)
+        status = args.handler(args)
     except (
         CommandError,
         FileNotFoundError,
@@ -54,7 +55,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ) as error:
         print(f"both2hands {args.command}: error: {error}", file=sys.stderr)
         return EXIT_USAGE
-    return 0
+    return status or 0
 
 
 if __name__ == "__main__":

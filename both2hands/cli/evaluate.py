@@ -159,7 +159,20 @@ def _real(args: argparse.Namespace) -> None:
         write_json(args.out, {**report.to_dict(), "provenance": _provenance(args, args.real)})
 
 
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Refuse numeric options out of range before any work."""
+    from both2hands.cli.limits import check_count, check_guidance_option, check_seed
+
+    check_guidance_option(args.guidance)
+    check_seed(args.seed)
+    check_count(args.max_clips, "--max-clips")
+    check_count(args.num_steps, "--num-steps")
+    check_count(args.replications, "--replications")
+    check_count(args.mm_replications, "--mm-replications", low=0)
+
+
 def run(args: argparse.Namespace) -> None:
+    _check_numbers(args)
     if args.real:
         return _real(args)
     if args.data is None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+from both2hands.cli import generate_batch
 from both2hands.cli.common import (
     SAMPLERS,
     CommandError,
@@ -25,7 +26,11 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     generate.add_argument("--text", default=None, help='what the hands do, e.g. "make a fist"')
     generate.add_argument(
-        "--body", default=None, help="AMASS SMPL+H .npz, or FILE.p#INDEX / DATASET_FOLDER#INDEX"
+        "--body",
+        default=None,
+        help="AMASS SMPL+H .npz, a .bvh (Mixamo, CMU, SMPL-H or --rig-map naming: "
+        "docs/formats.md), or FILE.p#INDEX / DATASET_FOLDER#INDEX; or a folder or glob of "
+        ".npz files (a whole dataset, --out then a folder: docs/batch.md)",
     )
     generate.add_argument(
         "--up-axis",
@@ -35,7 +40,11 @@ def register(commands: argparse._SubParsersAction) -> None:
         "usually Z-up); the output keeps the file's own frame",
     )
     generate.add_argument(
-        "--out", required=True, type=Path, help="output .npz (K samples: NAME_000.npz, ...)"
+        "--out",
+        required=True,
+        type=Path,
+        help="output .npz, or .bvh when --body is a .bvh: that file with only its finger "
+        "channels generated (K samples: NAME_000.npz, ...)",
     )
     add_checkpoint(generate)
     generate.add_argument(
@@ -75,6 +84,26 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--bvh", type=Path, default=None, help="also write the first sample as BVH"
     )
     generate.add_argument(
+        "--gltf",
+        type=Path,
+        default=None,
+        help="also write the first sample as glTF (.glb or .gltf): the 52-joint skeleton, "
+        "skinned, with its animation (docs/formats.md)",
+    )
+    generate.add_argument(
+        "--rig-map",
+        type=Path,
+        default=None,
+        help="YAML rig map (rig joint: SMPL-H joint) for a --body .bvh whose joint names the "
+        "shipped maps do not know (docs/formats.md)",
+    )
+    generate.add_argument(
+        "--hand-mean",
+        default=None,
+        help="for an SMPL-X --body: 'flat' (hands stored as rotations, AMASS) or the SMPL-X "
+        "model .npz whose mean hand pose the file's hands are relative to (BEAT2/EMAGE)",
+    )
+    generate.add_argument(
         "--body-branch",
         default="diffusion",
         help="body branch: diffusion (the model's body denoiser, default) or an installed "
@@ -96,7 +125,27 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--verbose", action="store_true", help="print timings (load, encode, sample, write)"
     )
     generate.add_argument("--quiet", action="store_true", help="no progress bar")
+    generate_batch.add_options(generate)
     generate.set_defaults(handler=run)
+
+
+def _check_numbers(args: argparse.Namespace) -> None:
+    """Refuse numeric options out of range and a text that is not UTF-8, before any work."""
+    from both2hands.cli.limits import (
+        MAX_FRAMES,
+        MAX_SAMPLES,
+        check_count,
+        check_guidance_option,
+        check_seed,
+        check_text_option,
+    )
+
+    check_text_option(args.text)
+    check_guidance_option(args.guidance)
+    check_seed(args.seed)
+    check_count(args.steps, "--steps")
+    check_count(args.frames, "--frames", high=MAX_FRAMES)
+    check_count(args.num_samples, "--num-samples", high=MAX_SAMPLES)
 
 
 def check_args(args: argparse.Namespace) -> None:
@@ -104,10 +153,7 @@ def check_args(args: argparse.Namespace) -> None:
         raise CommandError("give --text, --body or both.")
     if args.text is not None and not args.text.strip():
         raise CommandError("--text is empty; describe the hands, e.g. --text 'make a fist'.")
-    if args.out.suffix != ".npz":
-        raise CommandError(
-            f"--out {args.out}: the output is an AMASS .npz file; use a name ending in .npz."
-        )
+    _check_outputs(args)
     if args.render is not None:
         from both2hands.render import SUFFIXES  # matplotlib only when a preview is asked for
 
@@ -117,8 +163,7 @@ def check_args(args: argparse.Namespace) -> None:
             )
     if args.bvh is not None and args.bvh.suffix != ".bvh":
         raise CommandError(f"--bvh {args.bvh}: use a name ending in .bvh.")
-    if args.num_samples < 1:
-        raise CommandError(f"--num-samples must be at least 1, got {args.num_samples}.")
+    _check_numbers(args)
     if args.body_branch != "diffusion":
         from both2hands.branches import available_body_branches
 
@@ -138,7 +183,9 @@ def check_args(args: argparse.Namespace) -> None:
         )
 
 
-def run(args: argparse.Namespace) -> None:
+def run(args: argparse.Namespace) -> int | None:
+    if generate_batch.is_batch(args):  # --body DIR_OR_GLOB: a whole dataset
+        return generate_batch.run(args)
     import time
 
     from both2hands.motion import save_bvh
@@ -150,7 +197,11 @@ def run(args: argparse.Namespace) -> None:
     if args.body is not None:
         from both2hands.motion import load_motion
 
-        body = load_motion(args.body, up_axis=args.up_axis)
+        body = load_motion(
+            args.body, up_axis=args.up_axis, rig_map=args.rig_map, hand_mean=args.hand_mean
+        )
+        if args.verbose and Path(args.body).suffix.lower() == ".bvh":
+            _print_rig_report(args)
         if args.verbose:
             how = "detected" if args.up_axis == "auto" else "given"
             print(
@@ -166,24 +217,37 @@ def run(args: argparse.Namespace) -> None:
     if body_branch != "diffusion":
         body_branch = pipe.body_branch(body_branch, args.body_branch_checkpoint)
     load_seconds = time.perf_counter() - clock
-    result = pipe(
-        text=args.text,
-        body=body,
-        num_samples=args.num_samples,
-        seed=args.seed,
-        sampler=args.sampler,
-        num_steps=args.steps,
-        guidance=args.guidance,
-        num_frames=args.frames,
-        show_progress=not args.quiet,
-        body_branch=body_branch,
-        precision=args.precision,
-    )
+    from both2hands.text.errors import TextTooLongError
+
+    try:
+        result = pipe(
+            text=args.text,
+            body=body,
+            num_samples=args.num_samples,
+            seed=args.seed,
+            sampler=args.sampler,
+            num_steps=args.steps,
+            guidance=args.guidance,
+            num_frames=args.frames,
+            show_progress=not args.quiet,
+            body_branch=body_branch,
+            precision=args.precision,
+        )
+    except TextTooLongError as error:
+        raise CommandError(
+            f"--text is {error.tokens} tokens long (start and end tokens included); the model's "
+            f"text encoder takes at most {error.limit}: shorten it."
+        ) from None
     clock = time.perf_counter()
-    written = result.save(args.out)
+    written = result.save(args.out, _output_writer(args))
     if args.bvh is not None:
         save_bvh(args.bvh, result.motions[0], pipe.model.skeleton)
         written.append(args.bvh)
+    if args.gltf is not None:
+        from both2hands.motion.gltf import save_gltf
+
+        save_gltf(args.gltf, result.motions[0], pipe.model.skeleton)
+        written.append(args.gltf)
     if args.render is not None:
         from both2hands.render import render_motion
 
@@ -199,3 +263,53 @@ def run(args: argparse.Namespace) -> None:
         print(
             "timings: " + ", ".join(f"{name} {seconds:.2f} s" for name, seconds in timings.items())
         )
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse output names whose format does not fit the body, before any work."""
+    body_is_bvh = args.body is not None and Path(args.body).suffix.lower() == ".bvh"
+    if args.out.suffix not in (".npz", ".bvh"):
+        raise CommandError(
+            f"--out {args.out}: the output is an AMASS .npz file (or, for a .bvh body, a .bvh); "
+            "use a name ending in .npz."
+        )
+    if args.out.suffix == ".bvh" and not body_is_bvh:
+        raise CommandError(
+            f"--out {args.out}: a .bvh output is the --body BVH file with generated fingers; "
+            "give --body take.bvh, or write .npz and add --bvh for the SMPL-H skeleton."
+        )
+    if args.out.suffix == ".bvh":
+        from both2hands.motion.retarget import retarget_bvh
+
+        if not retarget_bvh(args.body, args.rig_map).finger_joints():
+            raise CommandError(
+                f"--out {args.out}: the rig of {args.body} has no finger joints to write hands "
+                "onto; write an .npz instead, or map its fingers in a rig map (--rig-map)."
+            )
+    if args.gltf is not None and args.gltf.suffix not in (".glb", ".gltf"):
+        raise CommandError(f"--gltf {args.gltf}: use a name ending in .glb or .gltf.")
+    if args.rig_map is not None and not body_is_bvh:
+        raise CommandError("--rig-map maps the joints of a --body .bvh; the body is not one.")
+    if args.body is not None and Path(args.body).suffix.lower() == ".npz":
+        from both2hands.motion.smplx_npz import check_hand_mean
+
+        if Path(args.body).is_file():
+            check_hand_mean(args.body, args.hand_mean)
+
+
+def _print_rig_report(args: argparse.Namespace) -> None:
+    from both2hands.motion.retarget import retarget_bvh
+
+    for line in retarget_bvh(args.body, args.rig_map).report():
+        print(line)
+
+
+def _output_writer(args: argparse.Namespace):
+    """Return the writer of one ``--out`` file: the body file's own format (BVH, SMPL-X) or AMASS."""
+    from functools import partial
+
+    from both2hands.motion.io import save_like_source
+
+    return partial(
+        save_like_source, source=args.body, rig_map=args.rig_map, hand_mean=args.hand_mean
+    )

@@ -1,21 +1,32 @@
-"""``both2hands render``: a skeleton preview of a motion file."""
+"""``both2hands render``: a skeleton preview of a motion file, or a glTF of it."""
 
 from __future__ import annotations
 
 import argparse
 from pathlib import Path
 
+from both2hands.cli.common import CommandError
+
 
 def register(commands: argparse._SubParsersAction) -> None:
     """Add the ``render`` command to ``commands``."""
     render = commands.add_parser(
-        "render", help="draw a skeleton preview (GIF, MP4 or PNG strip) of a motion file"
+        "render",
+        help="draw a skeleton preview (GIF, MP4 or PNG strip) of a motion file, or write it as glTF",
     )
     render.add_argument(
         "motion",
-        help="AMASS .npz, BOTH57M .p or synthetic dataset clip as PATH#INDEX, or 'demo' for the built-in motion",
+        help="AMASS or SMPL-X .npz, a .bvh, BOTH57M .p or synthetic dataset clip as PATH#INDEX, "
+        "or 'demo' for the built-in motion",
     )
-    render.add_argument("--out", required=True, type=Path, help="output file: .gif, .mp4 or .png")
+    render.add_argument("--out", type=Path, default=None, help="preview file: .gif, .mp4 or .png")
+    render.add_argument(
+        "--gltf",
+        type=Path,
+        default=None,
+        help="write the motion as glTF (.glb or .gltf): the skinned 52-joint skeleton and its "
+        "animation, for Blender, Unity or three.js (docs/formats.md)",
+    )
     render.add_argument(
         "--fps", type=float, default=None, help="playback frame rate (default: the motion's)"
     )
@@ -26,10 +37,21 @@ def register(commands: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> None:
+    if args.out is None and args.gltf is None:
+        raise CommandError("give --out PREVIEW (.gif, .mp4, .png), --gltf FILE.glb, or both.")
+    if args.gltf is not None and args.gltf.suffix not in (".glb", ".gltf"):
+        raise CommandError(f"--gltf {args.gltf}: use a name ending in .glb or .gltf.")
     from both2hands.motion import load_motion
     from both2hands.motion.demo import demo_motion
-    from both2hands.render import render_motion
 
     motion = demo_motion() if args.motion == "demo" else load_motion(args.motion)
-    written = render_motion(motion, args.out, fps=args.fps, max_frames=args.max_frames)
-    print(f"wrote {written}")
+    if args.out is not None:
+        from both2hands.render import render_motion
+
+        written = render_motion(motion, args.out, fps=args.fps, max_frames=args.max_frames)
+        print(f"wrote {written}")
+    if args.gltf is not None:
+        from both2hands.motion.gltf import save_gltf
+
+        save_gltf(args.gltf, motion)
+        print(f"wrote {args.gltf}")

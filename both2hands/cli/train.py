@@ -58,11 +58,11 @@ def register(commands: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> None:
     from both2hands.training import load_train_config, train
 
+    if args.stop_after is not None and args.stop_after < 1:
+        raise CommandError(f"--stop-after must be a positive step count, got {args.stop_after}.")
     config = load_train_config(args.config)
     if args.output_dir is not None:
         config = replace(config, output_dir=str(args.output_dir))
-    if args.stop_after is not None and args.stop_after < 1:
-        raise CommandError(f"--stop-after must be a positive step count, got {args.stop_after}.")
     model = train(
         config,
         resume=not args.no_resume,

@@ -1,17 +1,30 @@
-"""A thin wrapper that adapts ``diffusers`` schedulers to x0-prediction on motion tensors."""
+"""The forward process of x0-predicting motion diffusion and factories of its samplers.
+
+The samplers (``both2hands.diffusion.samplers``) reproduce the ``diffusers`` schedulers
+``DDPMScheduler``, ``DDIMScheduler`` and ``DPMSolverMultistepScheduler`` built from
+``DiffusionConfig.scheduler_kwargs()``; the tests compare them step for step.
+"""
 
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass
 
 import torch
-from diffusers import DDIMScheduler, DDPMScheduler, DPMSolverMultistepScheduler
-from diffusers.schedulers.scheduling_utils import SchedulerMixin
+
+from both2hands.diffusion.samplers import (
+    DdimSampler,
+    DdpmSampler,
+    DpmSolverSampler,
+    Sampler,
+    beta_schedule,
+)
 
 __all__ = ["SAMPLERS", "DiffusionConfig", "MotionDiffusion", "Sampler"]
 
 SAMPLERS = ("ddpm", "ddim", "dpm")
 _DEFAULT_STEPS = {"ddpm": 1000, "ddim": 50, "dpm": 20}
+BETA_SCHEDULES = ("linear", "scaled_linear", "squaredcos_cap_v2")
+"""The noise schedules ``beta_schedule`` (and every matching ``diffusers`` scheduler) supports."""
 
 
 @dataclass(frozen=True)
@@ -21,57 +34,34 @@ class DiffusionConfig:
     num_train_timesteps: int = 1000
     beta_schedule: str = "squaredcos_cap_v2"
 
+    def __post_init__(self) -> None:
+        if self.num_train_timesteps < 1:
+            raise ValueError(
+                f"num_train_timesteps (the training noise steps T) must be at least 1, got "
+                f"{self.num_train_timesteps}."
+            )
+        if self.beta_schedule not in BETA_SCHEDULES:
+            raise ValueError(
+                f"beta_schedule must be one of {', '.join(BETA_SCHEDULES)}, got "
+                f"{self.beta_schedule!r}."
+            )
+
     def scheduler_kwargs(self) -> dict:
-        """Return the keyword arguments shared by every ``diffusers`` scheduler we build."""
+        """Return the keyword arguments of the ``diffusers`` schedulers the samplers reproduce."""
         return dict(asdict(self), prediction_type="sample")
-
-
-class Sampler:
-    """One reverse-process run: a fresh ``diffusers`` scheduler with its timesteps set.
-
-    Use as ``for t in sampler.timesteps: sample = sampler.step(x0_prediction, t, sample)``.
-    Schedulers keep per-run state (DPM-Solver++'s history), so each run needs its own ``Sampler``.
-    """
-
-    def __init__(self, scheduler: SchedulerMixin, name: str, num_steps: int) -> None:
-        self.scheduler = scheduler
-        self.name = name
-        self.num_steps = num_steps
-        scheduler.set_timesteps(num_steps)
-
-    @property
-    def timesteps(self) -> torch.Tensor:
-        """Return the descending timesteps ``(num_steps,)`` of this run."""
-        return self.scheduler.timesteps
-
-    @property
-    def init_noise_sigma(self) -> float:
-        """Return the scale of the initial Gaussian sample (1 for these schedulers)."""
-        return float(self.scheduler.init_noise_sigma)
-
-    def step(
-        self,
-        predicted_clean: torch.Tensor,
-        timestep: torch.Tensor | int,
-        sample: torch.Tensor,
-        generator: torch.Generator | None = None,
-    ) -> torch.Tensor:
-        """Return the sample at the previous timestep given the model's x0 prediction."""
-        return self.scheduler.step(
-            predicted_clean, timestep, sample, generator=generator, return_dict=False
-        )[0]
 
 
 class MotionDiffusion:
     """Forward noising for training and factories of reverse-process samplers.
 
-    The denoisers predict the clean sample x0 (BOTH2Hands §4.1, eq. 5), so every scheduler is
-    built with ``prediction_type="sample"`` and no sample clipping.
+    The denoisers predict the clean sample x0 (BOTH2Hands §4.1, eq. 5), so every sampler takes an
+    x0 prediction, without clipping it.
     """
 
     def __init__(self, config: DiffusionConfig | None = None) -> None:
         self.config = config or DiffusionConfig()
-        self._train = DDPMScheduler(**self.config.scheduler_kwargs(), clip_sample=False)
+        betas = beta_schedule(self.config.beta_schedule, self.config.num_train_timesteps)
+        self._alphas_cumprod = torch.cumprod(1.0 - betas, dim=0)
 
     @property
     def num_train_timesteps(self) -> int:
@@ -93,11 +83,13 @@ class MotionDiffusion:
         self, clean: torch.Tensor, noise: torch.Tensor, timesteps: torch.Tensor
     ) -> torch.Tensor:
         """Return ``x_t = sqrt(ᾱ_t) x_0 + sqrt(1 - ᾱ_t) ε`` for ``clean`` ``(batch, ...)``."""
-        return self._train.add_noise(clean, noise, timesteps.to(clean.device))
+        alpha_bar = self._alphas_cumprod.to(clean.device, clean.dtype)[timesteps.to(clean.device)]
+        alpha_bar = alpha_bar.reshape(-1, *([1] * (clean.dim() - 1)))
+        return alpha_bar**0.5 * clean + (1 - alpha_bar) ** 0.5 * noise
 
     def alphas_cumprod(self) -> torch.Tensor:
         """Return ᾱ_t ``(T,)`` of the forward process."""
-        return self._train.alphas_cumprod.clone()
+        return self._alphas_cumprod.clone()
 
     def sampler(self, name: str = "ddpm", num_steps: int | None = None) -> Sampler:
         """Return a fresh sampler: ``"ddpm"`` (ancestral, the paper's 1000 steps), ``"ddim"``
@@ -109,15 +101,5 @@ class MotionDiffusion:
             raise ValueError(
                 f"Sampler steps must be in [1, {self.num_train_timesteps}], got {steps}."
             )
-        kwargs = self.config.scheduler_kwargs()
-        if name == "ddpm":
-            scheduler = DDPMScheduler(**kwargs, clip_sample=False, timestep_spacing="trailing")
-        elif name == "ddim":
-            scheduler = DDIMScheduler(
-                **kwargs, clip_sample=False, set_alpha_to_one=True, timestep_spacing="trailing"
-            )
-        else:
-            scheduler = DPMSolverMultistepScheduler(
-                **kwargs, algorithm_type="dpmsolver++", solver_order=2, timestep_spacing="trailing"
-            )
-        return Sampler(scheduler, name, steps)
+        factory = {"ddpm": DdpmSampler, "ddim": DdimSampler, "dpm": DpmSolverSampler}[name]
+        return factory(self._alphas_cumprod, steps)

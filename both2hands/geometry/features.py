@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numpy as np
 import torch
 
 from both2hands.geometry.kinematics import forward_kinematics, inverse_kinematics
@@ -133,7 +134,8 @@ def project_hands(
     body_rotations = rot6d_to_matrix(body_global[..., 3:])
     body_local = inverse_kinematics(body_rotations, PARENTS[:NUM_BODY_JOINTS])
     hand_local = rot6d_to_matrix(hands_local[..., 3:])
-    batch_shape = torch.broadcast_shapes(body_local.shape[:-3], hand_local.shape[:-3])
+    # numpy's, not torch.broadcast_shapes: that one imports torch's symbolic shapes (seconds).
+    batch_shape = np.broadcast_shapes(body_local.shape[:-3], hand_local.shape[:-3])
     local_rotations = torch.cat(
         (body_local.expand(*batch_shape, -1, 3, 3), hand_local.expand(*batch_shape, -1, 3, 3)),
         dim=-3,

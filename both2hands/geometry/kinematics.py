@@ -36,23 +36,11 @@ def tree_levels(parents: tuple[int, ...]) -> tuple[tuple[tuple[int, ...], tuple[
 
 
 @lru_cache(maxsize=32)
-def _level_plan(parents: tuple[int, ...]) -> tuple[torch.Tensor, torch.Tensor, tuple]:
-    """Return a level-major joint order, its inverse, and per level ``(start, stop, parents)``.
-
-    In level-major order the joints of each depth are contiguous, so a level reads its own local
-    rotations as a slice and writes its results into a slice; parent indices refer to that order.
-    """
-    order = [0] + [j for joints, _ in tree_levels(parents) for j in joints]
-    position = {joint: k for k, joint in enumerate(order)}
-    steps, start = [], 1
-    for joints, joint_parents in tree_levels(parents):
-        parent_index = torch.tensor([position[p] for p in joint_parents])
-        steps.append((start, start + len(joints), parent_index))
-        start += len(joints)
-    return (
-        torch.tensor(order),
-        torch.tensor([position[j] for j in range(len(parents))]),
-        tuple(steps),
+def _level_indices(parents: tuple[int, ...]) -> tuple[tuple[torch.Tensor, torch.Tensor], ...]:
+    """Return ``tree_levels(parents)`` as index tensors ``(joints, their parents)`` per level."""
+    return tuple(
+        (torch.tensor(joints), torch.tensor(joint_parents))
+        for joints, joint_parents in tree_levels(parents)
     )
 
 
@@ -78,7 +66,8 @@ def forward_kinematics(
 
     Internally the batch is moved to the last axis, ``(J, 3, 3, N)``, where the 3×3 products of a
     whole level are a few broadcast multiply-adds over long contiguous rows: several times faster
-    on a CPU than batched ``matmul`` on millions of tiny matrices.
+    on a CPU than batched ``matmul`` on millions of tiny matrices. Each level gathers its joints'
+    rows and writes its results back in place, so the joints keep their own order throughout.
     """
     parents = tuple(int(p) for p in parents)
     num_joints = len(parents)
@@ -95,46 +84,49 @@ def forward_kinematics(
             f"root_translation must have shape (..., 3), got {tuple(root_translation.shape)}."
         )
     batch_shape = local_rotations.shape[:-3]
-    order, inverse, steps = _level_plan(parents)
-    order, inverse = order.to(local_rotations.device), inverse.to(local_rotations.device)
+    device = local_rotations.device
 
-    # (..., J, 3, 3) -> (J, 3, 3, N) in level-major joint order.
-    local = local_rotations.reshape(-1, num_joints, 3, 3).permute(1, 2, 3, 0).index_select(0, order)
+    # (..., J, 3, 3) -> (J, 3, 3, N): one transposing copy, rows contiguous over the batch.
+    local = local_rotations.reshape(-1, num_joints * 9).t().contiguous()
+    count = local.shape[-1]
+    local = local.view(num_joints, 3, 3, count)
     offsets = offsets.to(local_rotations)
     if offsets.dim() == 2:
-        bone = offsets.index_select(0, order)[:, :, None]  # (J, 3, 1), broadcast over N
+        bone = offsets[:, :, None]  # (J, 3, 1), broadcast over N
     else:
-        bone = offsets.expand(*batch_shape, num_joints, 3).reshape(-1, num_joints, 3)
-        bone = bone.index_select(1, order).permute(1, 2, 0)  # (J, 3, N)
+        bone = offsets.expand(*batch_shape, num_joints, 3).reshape(count, num_joints * 3)
+        bone = bone.t().contiguous().view(num_joints, 3, count)
 
     rotations = torch.empty_like(local)
-    positions = local.new_empty(num_joints, 3, local.shape[-1])
+    positions = local.new_empty(num_joints, 3, count)
     rotations[0] = local[0]
     positions[0] = bone[0]
     if root_translation is not None:
         translation = root_translation.to(local_rotations).expand(*batch_shape, 3).reshape(-1, 3)
-        positions[0] = positions[0] + translation.transpose(0, 1)
-    for start, stop, parent_index in steps:
-        parent_index = parent_index.to(local.device)
-        parent_rotations = rotations.index_select(0, parent_index)  # (k, 3, 3, N)
-        child_rotations, child_bones = local[start:stop], bone[start:stop]
+        positions[0] = positions[0] + translation.t()
+    for joints, joint_parents in _level_indices(parents):
+        joints, joint_parents = joints.to(device), joint_parents.to(device)
+        parent_rotations = rotations.index_select(0, joint_parents)  # (k, 3, 3, N)
+        child_rotations = local.index_select(0, joints)
+        child_bones = bone.index_select(0, joints)
         # R_child[i, m] = sum_j R_parent[i, j] R_local[j, m];  p_child = p_parent + R_parent @ offset
         level_rotations = parent_rotations[:, :, 0, None, :] * child_rotations[:, None, 0, :, :]
-        level_positions = positions.index_select(0, parent_index)
+        level_positions = positions.index_select(0, joint_parents)
         for j in (1, 2):
             level_rotations.addcmul_(
                 parent_rotations[:, :, j, None, :], child_rotations[:, None, j, :, :]
             )
         for j in (0, 1, 2):
             level_positions.addcmul_(parent_rotations[:, :, j, :], child_bones[:, None, j, :])
-        rotations[start:stop] = level_rotations
-        positions[start:stop] = level_positions
+        rotations.index_copy_(0, joints, level_rotations)
+        positions.index_copy_(0, joints, level_positions)
 
-    global_rotations = rotations.index_select(0, inverse).permute(3, 0, 1, 2)
-    joint_positions = positions.index_select(0, inverse).permute(2, 0, 1)
+    # (J, 3, 3, N) -> (N, J, 3, 3): the transposing copy back, batch first.
+    global_rotations = rotations.view(num_joints * 9, count).t().contiguous()
+    joint_positions = positions.view(num_joints * 3, count).t().contiguous()
     return (
-        global_rotations.reshape(*batch_shape, num_joints, 3, 3),
-        joint_positions.reshape(*batch_shape, num_joints, 3),
+        global_rotations.view(*batch_shape, num_joints, 3, 3),
+        joint_positions.view(*batch_shape, num_joints, 3),
     )
 
 

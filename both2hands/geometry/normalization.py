@@ -122,4 +122,9 @@ class NormalizationStats:
         mode = metadata.get("mode", "standard")
         if mode not in ("standard", "minmax"):
             raise ValueError(f"{path}: unknown normalisation mode {mode!r} in metadata.")
+        for name in ("shift", "scale"):
+            if not torch.isfinite(tensors[name]).all():
+                raise ValueError(f"{path}: tensor {name!r} holds NaN or infinite values.")
+        if not (tensors["scale"] > 0).all():
+            raise ValueError(f"{path}: tensor 'scale' must be above 0 everywhere (it divides).")
         return cls(shift=tensors["shift"], scale=tensors["scale"], mode=mode)

@@ -12,13 +12,12 @@ Conventions (pinned by tests):
   "On the Continuity of Rotation Representations in Neural Networks", CVPR 2019).
 - Quaternions ``(..., 4)``: scalar-last ``(x, y, z, w)``, as in ``roma`` and ``scipy``.
 
-Axis-angle ↔ matrix and quaternion ↔ matrix go through ``roma``; the 6D conversions and the
-well-conditioned matrix → axis-angle path are written here.
+Every conversion is written here (the tests compare them with ``roma``, which is not imported:
+importing it imports ``torch._dynamo``, which takes longer than a whole generation).
 """
 
 from __future__ import annotations
 
-import roma
 import torch
 import torch.nn.functional as F
 
@@ -29,6 +28,8 @@ __all__ = [
     "matrix_to_axis_angle",
     "matrix_to_quaternion",
     "matrix_to_rot6d",
+    "quaternion_conjugate",
+    "quaternion_multiply",
     "quaternion_to_axis_angle",
     "quaternion_to_matrix",
     "rot6d_to_matrix",
@@ -45,20 +46,106 @@ def _check_last(x: torch.Tensor, shape: tuple[int, ...], what: str) -> None:
 def axis_angle_to_matrix(axis_angle: torch.Tensor) -> torch.Tensor:
     """Return rotation matrices ``(..., 3, 3)`` for rotation vectors ``(..., 3)``."""
     _check_last(axis_angle, (3,), "axis-angle")
-    return roma.rotvec_to_rotmat(axis_angle)
+    return _unit_quaternion_to_matrix(axis_angle_to_quaternion(axis_angle))
 
 
 def matrix_to_quaternion(matrix: torch.Tensor) -> torch.Tensor:
     """Return unit quaternions ``(..., 4)`` (x, y, z, w) with ``w >= 0`` for matrices ``(..., 3, 3)``."""
     _check_last(matrix, (3, 3), "rotation matrix")
-    quat = roma.rotmat_to_unitquat(matrix)
+    quat = _matrix_to_unit_quaternion(matrix)
     return torch.where(quat[..., 3:] < 0, -quat, quat)
+
+
+def _matrix_to_unit_quaternion(matrix: torch.Tensor) -> torch.Tensor:
+    """Return a unit quaternion (x, y, z, w) of either sign for each matrix ``(..., 3, 3)``.
+
+    Of the four ways to read a quaternion off a rotation matrix (from ``4 w² = 1 + trace`` or from
+    ``4 q_i² = 1 + 2 R_ii - trace``), each row uses the one whose pivot is largest, so that it
+    never divides by a small number (Shepperd, "Quaternion from rotation matrix", 1978).
+    """
+    m = matrix
+    diagonal = torch.diagonal(m, dim1=-2, dim2=-1)
+    trace = diagonal.sum(-1, keepdim=True)
+    # Candidate c (c = 0, 1, 2: pivot on x, y, z; c = 3: pivot on w), unnormalised, (..., 4, 4).
+    by_x = torch.stack(
+        (
+            1 + 2 * m[..., 0, 0] - trace[..., 0],
+            m[..., 1, 0] + m[..., 0, 1],
+            m[..., 2, 0] + m[..., 0, 2],
+            m[..., 2, 1] - m[..., 1, 2],
+        ),
+        dim=-1,
+    )
+    by_y = torch.stack(
+        (
+            m[..., 1, 0] + m[..., 0, 1],
+            1 + 2 * m[..., 1, 1] - trace[..., 0],
+            m[..., 2, 1] + m[..., 1, 2],
+            m[..., 0, 2] - m[..., 2, 0],
+        ),
+        dim=-1,
+    )
+    by_z = torch.stack(
+        (
+            m[..., 2, 0] + m[..., 0, 2],
+            m[..., 2, 1] + m[..., 1, 2],
+            1 + 2 * m[..., 2, 2] - trace[..., 0],
+            m[..., 1, 0] - m[..., 0, 1],
+        ),
+        dim=-1,
+    )
+    by_w = torch.stack(
+        (
+            m[..., 2, 1] - m[..., 1, 2],
+            m[..., 0, 2] - m[..., 2, 0],
+            m[..., 1, 0] - m[..., 0, 1],
+            1 + trace[..., 0],
+        ),
+        dim=-1,
+    )
+    candidates = torch.stack((by_x, by_y, by_z, by_w), dim=-2)
+    choice = torch.cat((diagonal, trace), dim=-1).argmax(dim=-1)
+    index = choice[..., None, None].expand(*choice.shape, 1, 4)
+    return F.normalize(candidates.gather(-2, index)[..., 0, :], dim=-1)
 
 
 def quaternion_to_matrix(quaternion: torch.Tensor) -> torch.Tensor:
     """Return rotation matrices ``(..., 3, 3)`` for quaternions ``(..., 4)`` (x, y, z, w), normalised first."""
     _check_last(quaternion, (4,), "quaternion")
-    return roma.unitquat_to_rotmat(F.normalize(quaternion, dim=-1))
+    return _unit_quaternion_to_matrix(F.normalize(quaternion, dim=-1))
+
+
+def _unit_quaternion_to_matrix(quaternion: torch.Tensor) -> torch.Tensor:
+    """Return the rotation matrices ``(..., 3, 3)`` of unit quaternions ``(..., 4)`` (x, y, z, w)."""
+    x, y, z, w = quaternion.unbind(-1)
+    rows = (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
+    return torch.stack([torch.stack(row, dim=-1) for row in rows], dim=-2)
+
+
+def quaternion_multiply(first: torch.Tensor, second: torch.Tensor) -> torch.Tensor:
+    """Return the Hamilton products ``first ⊗ second`` ``(..., 4)`` of quaternions (x, y, z, w).
+
+    The product rotates by ``second`` first, then by ``first`` (as matrices ``R1 @ R2``).
+    """
+    _check_last(first, (4,), "quaternion")
+    _check_last(second, (4,), "quaternion")
+    vector_a, scalar_a = first[..., :3], first[..., 3:]
+    vector_b, scalar_b = second[..., :3], second[..., 3:]
+    vector = (
+        scalar_a * vector_b + scalar_b * vector_a + torch.linalg.cross(vector_a, vector_b, dim=-1)
+    )
+    scalar = scalar_a * scalar_b - (vector_a * vector_b).sum(-1, keepdim=True)
+    return torch.cat((vector, scalar), dim=-1)
+
+
+def quaternion_conjugate(quaternion: torch.Tensor) -> torch.Tensor:
+    """Return the conjugates ``(..., 4)`` (the inverse rotations of unit quaternions)."""
+    _check_last(quaternion, (4,), "quaternion")
+    return torch.cat((-quaternion[..., :3], quaternion[..., 3:]), dim=-1)
 
 
 def quaternion_to_axis_angle(quaternion: torch.Tensor) -> torch.Tensor:
@@ -83,7 +170,13 @@ def quaternion_to_axis_angle(quaternion: torch.Tensor) -> torch.Tensor:
 def axis_angle_to_quaternion(axis_angle: torch.Tensor) -> torch.Tensor:
     """Return unit quaternions ``(..., 4)`` (x, y, z, w) for rotation vectors ``(..., 3)``."""
     _check_last(axis_angle, (3,), "axis-angle")
-    return roma.rotvec_to_unitquat(axis_angle)
+    angle_sq = (axis_angle * axis_angle).sum(-1, keepdim=True)
+    small = angle_sq < 1e-10
+    angle = torch.sqrt(torch.where(small, torch.ones_like(angle_sq), angle_sq))
+    # sin(angle / 2) / angle and cos(angle / 2), by their Taylor series near 0 (finite gradients).
+    vector_scale = torch.where(small, 0.5 - angle_sq / 48.0, torch.sin(angle / 2) / angle)
+    scalar = torch.where(small, 1.0 - angle_sq / 8.0, torch.cos(angle / 2))
+    return torch.cat((axis_angle * vector_scale, scalar), dim=-1)
 
 
 def matrix_to_axis_angle(matrix: torch.Tensor) -> torch.Tensor:

@@ -22,7 +22,6 @@ from pathlib import Path
 from typing import NoReturn
 
 import numpy as np
-import roma
 import torch
 
 from both2hands.files import atomic_write
@@ -70,6 +69,8 @@ def save_bvh(path: str | Path, motion: Motion, skeleton: Skeleton | None = None)
     order = _depth_first_order()
     hierarchy = ["HIERARCHY", *_joint_lines(0, offsets)]
     header = ["MOTION", f"Frames: {motion.num_frames}", f"Frame Time: {1.0 / motion.fps!r}"]
+    import roma  # here, not at the top: importing roma imports torch._dynamo (seconds)
+
     angles = roma.rotmat_to_euler(
         BVH_ROTATION_ORDER, motion.local_rotations(torch.float64), degrees=True
     ).numpy()
@@ -291,6 +292,8 @@ def _header_value(source: str, lines: list[str], index: int, label: str) -> floa
 
 def _assemble(joints: list[_Joint], fps: float, values: np.ndarray) -> BvhMotion:
     """Return the ``BvhMotion`` of parsed joints and their ``(frames, channels)`` values."""
+    import roma  # here, not at the top: importing roma imports torch._dynamo (seconds)
+
     frames = values.shape[0]
     rotations = np.empty((frames, len(joints), 3, 3))
     root_positions = np.zeros((frames, 3))

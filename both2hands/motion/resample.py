@@ -18,10 +18,10 @@ import math
 from dataclasses import replace
 
 import numpy as np
-import roma
 import torch
 
 from both2hands.geometry import NUM_HAND_JOINTS, axis_angle_to_quaternion, quaternion_to_axis_angle
+from both2hands.geometry.rotations import quaternion_conjugate, quaternion_multiply
 from both2hands.motion.motion import Motion
 
 __all__ = ["resample", "resampled_length"]
@@ -83,9 +83,9 @@ def _slerp_axis_angle(
     """
     quaternions = axis_angle_to_quaternion(torch.from_numpy(axis_angles))
     start, end = quaternions[before], quaternions[after]
-    relative = roma.unitquat_to_rotvec(roma.quat_product(roma.quat_conjugation(start), end))
+    relative = quaternion_to_axis_angle(quaternion_multiply(quaternion_conjugate(start), end))
     step = torch.from_numpy(weight).reshape(-1, 1, 1) * relative
-    blended = quaternion_to_axis_angle(roma.quat_product(start, roma.rotvec_to_unitquat(step)))
+    blended = quaternion_to_axis_angle(quaternion_multiply(start, axis_angle_to_quaternion(step)))
     exact = (weight == 0).reshape(-1, 1, 1)
     return np.where(exact, axis_angles[before], blended.numpy())
 

@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import Any, Literal
 
 from both2hands.checkpoint import ModelConfig, upgrade_model_config
-from both2hands.config import ConfigError, check_guidance, load_config_file
+from both2hands.config import ConfigError, check_guidance, check_positive, load_config_file
 
 __all__ = [
+    "MAX_SEED",
     "STAGE2_FIELDS",
     "BlendLossConfig",
     "DataConfig",
@@ -27,6 +28,11 @@ __all__ = [
 ]
 
 
+MAX_SEED = 2**32 - 1
+"""The largest training seed: each step's seed is derived from it (``step_seed``) and must stay
+within the 64 bits a torch generator takes."""
+
+
 @dataclass(frozen=True)
 class DataConfig:
     """Where the clips come from and how they are cut into windows."""
@@ -34,6 +40,7 @@ class DataConfig:
     source: str = "data/synthetic"
     """A synthetic dataset folder or a BOTH57M ``.p`` file."""
     train_split: str = "train"
+    """The split of a synthetic folder (ignored for a BOTH57M file, which has none)."""
     stride: int = 30
     """Frames between the starts of consecutive windows of a clip."""
     min_frames: int = 30
@@ -48,6 +55,7 @@ class DataConfig:
     1: every shape equally often."""
 
     def __post_init__(self) -> None:
+        check_positive(stride=self.stride, min_frames=self.min_frames, max_clips=self.max_clips)
         if self.balance_gestures < 0:
             raise ValueError(
                 f"data.balance_gestures must be non-negative, got {self.balance_gestures}."
@@ -66,6 +74,20 @@ class OptimConfig:
     ema_decay: float = 0.995
     warmup_steps: int = 0
     """Linear learning-rate warm-up at the start of each stage; the rate then stays at ``lr``."""
+
+    def __post_init__(self) -> None:
+        check_positive(lr=self.lr, batch_size=self.batch_size)
+        _check_non_negative(
+            weight_decay=self.weight_decay, grad_clip=self.grad_clip, warmup_steps=self.warmup_steps
+        )
+        if not 0 <= self.ema_decay <= 1:
+            raise ValueError(f"ema_decay must lie in [0, 1], got {self.ema_decay}.")
+
+
+def _check_non_negative(**values: float) -> None:
+    for name, value in values.items():
+        if value < 0:
+            raise ValueError(f"{name} must be non-negative, got {value}.")
 
 
 def _check_temporal(section: str, velocity: float, acceleration: float) -> None:
@@ -187,6 +209,13 @@ class TrainConfig:
     output_dir: str = "runs/both2hands"
 
     def __post_init__(self) -> None:
+        check_positive(log_every=self.log_every, checkpoint_every=self.checkpoint_every)
+        if not 0 <= self.seed <= MAX_SEED:
+            raise ValueError(f"seed must lie in [0, {MAX_SEED}], got {self.seed}.")
+        if self.mixed_precision not in ("no", "bf16"):
+            raise ValueError(
+                f"mixed_precision must be 'no' or 'bf16', got {self.mixed_precision!r}."
+            )
         if not self.model.hand_projection and self.blend_loss.mode == "paper":
             raise ValueError(
                 "model.hand_projection: false with blend_loss.mode: paper would pull the blended "

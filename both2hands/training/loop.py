@@ -50,9 +50,12 @@ from both2hands.training.data import FeatureBank
 from both2hands.training.objectives import NoiseDraw, Stage1Objective, Stage2Objective
 from both2hands.training.run import (
     TrainingRun,
+    check_finite_loss,
+    check_finite_weights,
     check_resume,
     describe_changes,
     read_progress,
+    saved_state_dir,
     seed_step,
     step_generator,
 )
@@ -169,7 +172,9 @@ class _Run:
 def _load_motions(config: TrainConfig) -> list[Motion]:
     from both2hands.motion.dataset import load_clips
 
-    motions = load_clips(config.data.source, split=config.data.train_split)
+    source = Path(config.data.source)
+    split = config.data.train_split if source.is_dir() else None  # BOTH57M has no splits
+    motions = load_clips(source, split=split)
     if config.data.max_clips is not None:
         motions = motions[: config.data.max_clips]
     return motions
@@ -415,7 +420,7 @@ def _start_from_stage1(run: _Run, parts: _Optimisation, source: Path, step: int)
     """Load ``source``'s stage-1 state (denoisers, their optimiser, schedule and EMA, RNG) and
     its log up to ``step``; the blender and all of stage 2 keep this recipe's initialisation, as
     a run of it from scratch has them at the end of stage 1."""
-    state = source / "state"
+    state = saved_state_dir(source)
     load_accelerator_state(
         str(state),
         [parts.objectives[0]],
@@ -493,11 +498,44 @@ def train(
         init_from = None  # a saved run resumes where it is
     stage1_end = None if init_from is None else check_init_from(init_from, config)
     run = _prepare_run(config, motions, show_progress)
-    accelerator = run.accelerator
     parts = _optimisation(run)
+    try:
+        _run_steps(run, parts, resume, stop_after, init_from, stage1_end, show_progress)
+    except BaseException:
+        run.folder.abandon()
+        raise
+    return run.folder.model_dir
+
+
+def _weights(run: _Run, parts: _Optimisation) -> dict[str, Any]:
+    """Return every network and EMA whose weights a save or a resume must find finite."""
+    return {
+        "body_denoiser": run.body_denoiser,
+        "text_denoiser": run.text_denoiser,
+        "blender": run.blender,
+        "ema_denoisers": parts.emas[0].shadow_params,
+        "ema_blender": parts.emas[1].shadow_params,
+    }
+
+
+def _run_steps(
+    run: _Run,
+    parts: _Optimisation,
+    resume: bool,
+    stop_after: int | None,
+    init_from: str | Path | None,
+    stage1_end: int | None,
+    show_progress: bool,
+) -> None:
+    """Start or resume the run folder, then train up to ``stop_after`` (or the end), saving
+    every ``checkpoint_every`` steps; stop with ``TrainingStateError`` when the loss or the
+    weights stop being finite."""
+    config, accelerator = run.config, run.accelerator
     step = 0
     if run.folder.start(config, resume):
-        step = int(run.folder.load_state(partial(_load_emas, parts.emas))["step"])
+        progress = run.folder.load_state(partial(_load_emas, parts.emas), config.total_steps)
+        step = progress["step"]
+        check_finite_weights(_weights(run, parts), str(run.folder.state_dir))
     elif stage1_end is not None:
         _start_from_stage1(run, parts, Path(init_from), stage1_end)
         step = stage1_end
@@ -509,7 +547,7 @@ def train(
         disable=not (show_progress and accelerator.is_main_process),
     )
     run.folder.start_timer(step)
-    frozen = False
+    frozen, exported = False, False
     while step < total:
         stage = 1 if step < config.stage1.steps else 2
         # Dropout draws from the global generator: seed it per step and process, so a resumed run
@@ -522,6 +560,7 @@ def train(
                 run.sampled = _stage2_inputs(run, show_progress and accelerator.is_main_process)
         losses = _train_step(run, parts, step, stage)
         step += 1
+        check_finite_loss(float(losses["loss"].detach()), step, run.folder.saved_step)
         bar.update(1)
         if step % config.log_every == 0 or step == total:
             values = {
@@ -533,8 +572,12 @@ def train(
             lr = parts.schedules[stage - 1].get_last_lr()[0]
             run.folder.log({"step": step, "stage": stage, "lr": lr, "steps_per_s": rate, **values})
         if step % config.checkpoint_every == 0 or step == total:
+            check_finite_weights(_weights(run, parts), f"training stopped at step {step}")
             run.folder.save_state({"step": step}, partial(_save_emas, parts.emas))
             _export(run, *parts.emas, stage)
+            exported = True
+    if step == config.total_steps and not exported:
+        # A run killed between its last save and its export: export what was saved.
+        _export(run, *parts.emas, 1 if step <= config.stage1.steps else 2)
     bar.close()
     accelerator.wait_for_everyone()
-    return run.folder.model_dir

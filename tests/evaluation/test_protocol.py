@@ -149,11 +149,11 @@ def test_cli_passes_the_number_of_sampler_steps(
     bad = ["evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset)]
     assert main([*bad, "--guidance", "0"]) == 2
     error = capsys.readouterr().err
-    assert "guidance must be positive" in error and error.count("\n") == 1
+    assert "--guidance must be a number above 0" in error and error.count("\n") == 1
     with pytest.raises(ValueError, match="precision must be one of"):
         ProtocolConfig(precision="half")
     assert main([*bad, "--mm-replications", "-1"]) == 2
     error = capsys.readouterr().err
-    assert "mm_replications must be 0" in error and error.count("\n") == 1
+    assert "--mm-replications must be at least 0" in error and error.count("\n") == 1
     with pytest.raises(ValueError, match="mm_samples >= 2"):
         ProtocolConfig(mm_samples=1)

@@ -11,6 +11,7 @@ from safetensors.torch import load_file
 from both2hands.checkpoint import load_model_folder
 from both2hands.cli import main
 from both2hands.config import ConfigError, config_from_dict, merge_config_dicts, read_config_mapping
+from both2hands.geometry.joint_limits import joint_limits_of
 from both2hands.motion.demo import demo_motion
 from both2hands.training import TrainConfig, train
 from both2hands.training.config import upgrade_recipe
@@ -66,7 +67,9 @@ def test_each_stage2_ablation_trains_from_the_default_stage1(stage1_run, tmp_pat
     config = tiny(f"ablations/{ablation}", tmp_path / "run")
     model_dir = train(config, CLIPS, show_progress=False, init_from=stage1_run)
     loaded = load_model_folder(model_dir)
-    assert loaded.config == config.model
+    # The recipe's model, with the joint limits of its training clips filled in.
+    limits = joint_limits_of([clip.hand_pose for clip in CLIPS])
+    assert loaded.config == replace(config.model, joint_limits=limits)
     # Its denoisers are the default run's, frozen: stage 2 trained only the blender.
     stage1 = load_model_folder(stage1_run / "model").networks
     for name in ("body_denoiser", "text_denoiser"):

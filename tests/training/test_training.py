@@ -1,6 +1,7 @@
 """Tiny end-to-end training runs on CPU: resume determinism, loss decrease, run folder contents."""
 
 import json
+from dataclasses import replace
 
 import pytest
 import torch
@@ -8,6 +9,7 @@ from safetensors.torch import load_file
 
 from both2hands.checkpoint import ModelConfig, load_model_folder
 from both2hands.config import ConfigError
+from both2hands.geometry.joint_limits import joint_limits_of
 from both2hands.models import BlenderConfig, DenoiserConfig
 from both2hands.motion.demo import demo_motion
 from both2hands.training import (
@@ -87,7 +89,10 @@ def test_run_folder_holds_config_metrics_state_and_loadable_model(tmp_path, clip
     assert [r["stage"] for r in records] == [1, 1, 1, 2, 2]
     assert {"loss_body", "loss_text"} <= records[0].keys() and "loss_blend_body" in records[-1]
     loaded = load_model_folder(model_dir)
-    assert loaded.config == config.model
+    # The recipe's model, with the joint limits of its training clips filled in.
+    limits = joint_limits_of([clip.hand_pose for clip in clips])
+    assert loaded.config == replace(config.model, joint_limits=limits)
+    assert all(0 < limit <= 180 for limit in limits)
 
 
 def test_each_network_overfits_a_tiny_batch(tmp_path, clips):

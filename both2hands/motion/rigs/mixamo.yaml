@@ -1,0 +1,57 @@
+# Mixamo naming (also Rokoko, ZEGGS and BEAT BVH exports). A namespace prefix such as
+# "mixamorig:" is ignored when names are matched. Rig joint -> SMPL-H joint; rig joints not
+# listed (HeadTop_End, LeftToe_End, the fourth finger joints ...) are kept as they are.
+name: mixamo
+joints:
+  Hips: pelvis
+  LeftUpLeg: left_hip
+  RightUpLeg: right_hip
+  Spine: spine1
+  LeftLeg: left_knee
+  RightLeg: right_knee
+  Spine1: spine2
+  LeftFoot: left_ankle
+  RightFoot: right_ankle
+  Spine2: spine3
+  LeftToeBase: left_foot
+  RightToeBase: right_foot
+  Neck: neck
+  LeftShoulder: left_collar
+  RightShoulder: right_collar
+  Head: head
+  LeftArm: left_shoulder
+  RightArm: right_shoulder
+  LeftForeArm: left_elbow
+  RightForeArm: right_elbow
+  LeftHand: left_wrist
+  RightHand: right_wrist
+  LeftHandIndex1: left_index1
+  LeftHandIndex2: left_index2
+  LeftHandIndex3: left_index3
+  LeftHandMiddle1: left_middle1
+  LeftHandMiddle2: left_middle2
+  LeftHandMiddle3: left_middle3
+  LeftHandPinky1: left_pinky1
+  LeftHandPinky2: left_pinky2
+  LeftHandPinky3: left_pinky3
+  LeftHandRing1: left_ring1
+  LeftHandRing2: left_ring2
+  LeftHandRing3: left_ring3
+  LeftHandThumb1: left_thumb1
+  LeftHandThumb2: left_thumb2
+  LeftHandThumb3: left_thumb3
+  RightHandIndex1: right_index1
+  RightHandIndex2: right_index2
+  RightHandIndex3: right_index3
+  RightHandMiddle1: right_middle1
+  RightHandMiddle2: right_middle2
+  RightHandMiddle3: right_middle3
+  RightHandPinky1: right_pinky1
+  RightHandPinky2: right_pinky2
+  RightHandPinky3: right_pinky3
+  RightHandRing1: right_ring1
+  RightHandRing2: right_ring2
+  RightHandRing3: right_ring3
+  RightHandThumb1: right_thumb1
+  RightHandThumb2: right_thumb2
+  RightHandThumb3: right_thumb3
