@@ -33,14 +33,11 @@ def _cmd_train(args: argparse.Namespace) -> None:
     print(f"wrote {model}")
 
 
-def _output_paths(out: Path, count: int) -> list[Path]:
-    if count == 1:
-        return [out]
-    return [out.with_name(f"{out.stem}_{index:03d}{out.suffix}") for index in range(count)]
-
-
 def _cmd_predict(args: argparse.Namespace) -> None:
     from bilateral.checkpoint import load_bilateral_model
+    from both2hands.batch import sample_paths
+    from both2hands.cli.outputs import check_output_paths
+    from both2hands.files import staged_writes
     from both2hands.motion import load_motion, save_amass
 
     if args.out.suffix != ".npz":
@@ -49,15 +46,17 @@ def _cmd_predict(args: argparse.Namespace) -> None:
         )
     check_count(args.num_samples, "--num-samples", high=MAX_SAMPLES)
     check_seed(args.seed)
-    if not args.out.parent.is_dir():
-        raise CommandError(f"--out {args.out}: the folder {args.out.parent} does not exist.")
+    targets = sample_paths(args.out, args.num_samples)
+    check_output_paths(("--out", path) for path in targets)
     motion = load_motion(args.body)
     if motion.num_frames < 2:
         raise CommandError(f"--body {args.body}: has {motion.num_frames} frame; need at least 2.")
     model = load_bilateral_model(args.checkpoint)
     poses = model.hand_poses(motion, num_samples=args.num_samples, seed=args.seed)
-    for path, hands in zip(_output_paths(args.out, args.num_samples), poses, strict=True):
-        save_amass(path, motion.with_hands(hands))
+    with staged_writes(targets) as temporaries:  # all samples or none
+        for temporary, hands in zip(temporaries, poses, strict=True):
+            save_amass(temporary, motion.with_hands(hands))
+    for path in targets:
         print(f"wrote {path}")
 
 

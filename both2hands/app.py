@@ -511,15 +511,19 @@ def serve(
     limits: AppLimits | None = None,
     quiet: bool = False,
     warm_up: bool = True,
+    folder: str | Path | None = None,
 ) -> Iterator[ServedApp]:
     """Run the app in a background thread; yield where it is; stop it and remove its files after.
 
-    Every file of the app and of Gradio (uploads, cache, outputs) lies in one temporary folder,
-    removed on exit. ``GRADIO_TEMP_DIR`` points there while the server runs. ``warm_up``: run
-    one request through every step before serving (``HandsApp.warm_up``).
+    Every file of the app and of Gradio (uploads, cache, outputs) lies in one folder, removed on
+    exit: ``folder`` (an empty one) or a new temporary one; ``GRADIO_TEMP_DIR`` points into it
+    while the server runs. Gradio reads that variable once more when it is first imported, for
+    one empty folder of its own: set it to ``FOLDER/gradio`` before importing Gradio (as
+    ``both2hands app`` does) to keep that one inside too. ``warm_up``: run one request through
+    every step before serving (``HandsApp.warm_up``).
     """
     limits = limits or AppLimits()
-    root = Path(tempfile.mkdtemp(prefix="both2hands-app-"))
+    root = Path(tempfile.mkdtemp(prefix="both2hands-app-")) if folder is None else Path(folder)
     previous = os.environ.get("GRADIO_TEMP_DIR")
     os.environ["GRADIO_TEMP_DIR"] = str(root / "gradio")
     page = None

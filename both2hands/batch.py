@@ -451,7 +451,11 @@ def _sample(
 def _write(
     pipe: Both2HandsPipeline, result: GenerationResult, job: _Job, rig_map: str | Path | None
 ) -> None:
-    """Write the missing sample files of ``job``, each atomically (``GenerationResult.save``)."""
+    """Write the missing sample files of ``job``, atomically.
+
+    All of them through ``GenerationResult.save``, or, where a kill left some complete, only the
+    others, each by its (atomic) writer.
+    """
     from both2hands.motion import save_bvh
     from both2hands.motion.io import save_like_source
 
@@ -459,13 +463,13 @@ def _write(
         write = partial(save_bvh, skeleton=pipe.model.skeleton)  # no rig to keep: SMPL-H's own
     else:  # the body file's own format, or AMASS .npz
         write = partial(save_like_source, source=job.source, rig_map=rig_map)
-
-    def write_missing(target: Path, motion: Motion) -> None:
+    job.output.parent.mkdir(parents=True, exist_ok=True)
+    if not any(target.is_file() for target in job.targets):
+        result.save(job.output, write)
+        return
+    for motion, target in zip(result.motions, job.targets, strict=True):
         if not target.is_file():
             write(target, motion)
-
-    job.output.parent.mkdir(parents=True, exist_ok=True)
-    result.save(job.output, write_missing)
 
 
 def _input_format(path: str) -> str:

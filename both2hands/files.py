@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import os
 import uuid
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import BinaryIO
 
-__all__ = ["atomic_write"]
+__all__ = ["atomic_write", "staged_writes"]
 
 
 @contextmanager
@@ -31,3 +31,23 @@ def atomic_write(path: Path) -> Iterator[BinaryIO]:
         os.replace(temporary, path)
     finally:
         temporary.unlink(missing_ok=True)
+
+
+@contextmanager
+def staged_writes(paths: Sequence[Path]) -> Iterator[list[Path]]:
+    """Yield a temporary path for each of ``paths``; rename them all over ``paths`` at the end.
+
+    Write every file of a request to its temporary (hidden, beside its target, with the target's
+    suffix so that writers choosing a format by suffix still work); only when the block ends
+    without error are they renamed onto their targets, so a failure while writing any of them
+    leaves no output behind. Temporaries are removed in every case.
+    """
+    token = uuid.uuid4().hex
+    temporaries = [path.with_name(f".{path.stem}.{token}.partial{path.suffix}") for path in paths]
+    try:
+        yield temporaries
+        for temporary, path in zip(temporaries, paths, strict=True):
+            os.replace(temporary, path)
+    finally:
+        for temporary in temporaries:
+            temporary.unlink(missing_ok=True)

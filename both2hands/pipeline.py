@@ -14,7 +14,7 @@ take the place of the body denoiser's samples before blending.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -56,16 +56,25 @@ class GenerationResult:
     timings: dict[str, float] = field(default_factory=dict)
 
     def save(
-        self, path: str | Path, write: Callable[[Path, Motion], None] | None = None
+        self,
+        path: str | Path,
+        write: Callable[[Path, Motion], None] | None = None,
+        also: Mapping[Path, Callable[[Path], object]] | None = None,
     ) -> list[Path]:
-        """Write AMASS ``.npz`` files (atomically); several samples go to ``NAME_000.npz``, ...
+        """Return the paths written: the samples' AMASS ``.npz`` files, then ``also``'s files.
 
         With one sample the file is ``path`` itself; with K samples they are ``path`` with
-        ``_000``, ``_001``, ... before the suffix. Return the paths written. Raises
-        ``ValueError`` and writes nothing when any sample's hands are not finite. ``write``
-        (default ``save_amass``) writes one file, e.g. ``both2hands.motion.io.save_like_source``
-        for the body file's own format.
+        ``_000``, ``_001``, ... before the suffix. ``write`` (default ``save_amass``) writes one
+        file, e.g. ``both2hands.motion.io.save_like_source`` for the body file's own format.
+        ``also`` maps further files of the request (a BVH, a preview) to the function writing one
+        to the path it is given.
+
+        All or nothing: every file is written to a temporary beside its target and all are renamed
+        into place only once all are written (``both2hands.files.staged_writes``), so a failure
+        in any leaves no output. Raises ``ValueError`` and writes nothing when any sample's hands
+        are not finite.
         """
+        from both2hands.files import staged_writes
         from both2hands.motion import save_amass
 
         path = Path(path)
@@ -83,9 +92,13 @@ class GenerationResult:
                     f"{targets[index]}: not written: the generated hands of sample {index} are "
                     "not finite (NaN or infinity), so no file of this request was written."
                 )
-        for motion, target in zip(self.motions, targets, strict=True):
-            (write or save_amass)(target, motion)
-        return targets
+        extra = dict(also or {})
+        with staged_writes([*targets, *extra]) as temporaries:
+            for motion, temporary in zip(self.motions, temporaries, strict=False):
+                (write or save_amass)(temporary, motion)
+            for writer, temporary in zip(extra.values(), temporaries[len(targets) :], strict=True):
+                writer(temporary)
+        return [*targets, *extra]
 
 
 def neutral_body(num_frames: int, fps: float = 30.0) -> Motion:

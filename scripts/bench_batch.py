@@ -6,8 +6,10 @@ way a user runs it (start-up included):
   per-file: ``both2hands generate --body FILE`` once per file, on ``--baseline-files`` of them
             spread over the lengths (a rate, so a subset measures it);
   batch P:  ``both2hands generate --body DIR`` over all files, for each P of ``--processes``
-            (P > 1: ``torchrun --nproc_per_node P``), the threads shared out between processes.
-It checks that every batch run wrote the same files, bit for bit, and ends with the line
+            (P > 1: ``torchrun --nproc_per_node P``).
+Every process runs ``--threads`` threads (``OMP_NUM_THREADS``; results are bit-identical for one
+thread count per process, whatever the number of processes). It checks that every batch run
+wrote the same files, bit for bit, and ends with the line
 ``batch_fps_P=<frames/s> ... per_file_fps=<frames/s> speedup_P=<ratio> ...``.
 
 Usage: python scripts/bench_batch.py [--files 100] [--processes 1 2] [--baseline-files 10]
@@ -84,7 +86,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--processes", type=int, nargs="+", default=[1, 2])
     parser.add_argument("--baseline-files", type=int, default=10)
     parser.add_argument("--files-per-batch", type=int, default=16)
-    parser.add_argument("--threads", type=int, default=os.cpu_count() or 1, help="in all")
+    parser.add_argument("--threads", type=int, default=1, help="per process (default 1)")
     parser.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped model")
     parser.add_argument("--workdir", type=Path, default=None, help="default: a temporary folder")
     args = parser.parse_args(argv)
@@ -94,7 +96,8 @@ def main(argv: list[str] | None = None) -> None:
         frames = sum(lengths.values())
         print(
             f"files={args.files} frames={frames} lengths={min(lengths.values())}.."
-            f"{max(lengths.values())} threads={args.threads} files_per_batch={args.files_per_batch}"
+            f"{max(lengths.values())} threads_per_process={args.threads} "
+            f"files_per_batch={args.files_per_batch}"
         )
         common = ["--text", PROMPT, "--quiet"]
         if args.checkpoint is not None:
@@ -123,7 +126,7 @@ def main(argv: list[str] | None = None) -> None:
                 launcher += ["-m", "both2hands"]
             command = [*launcher, "generate", "--body", str(work / "bodies"), "--out", str(out)]
             command += ["--files-per-batch", str(args.files_per_batch), *common]
-            seconds = _run(command, max(1, args.threads // processes))
+            seconds = _run(command, args.threads)
             rates[processes] = frames / seconds
             outputs.append(out)
             print(

@@ -6,8 +6,9 @@ For each model size (the paper's and the CPU default, random weights: timing onl
   ddim:   both branches x 50 DDIM steps, then 3 blending passes;
   dpm:    both branches x 20 DPM-Solver++ steps, then 3 blending passes;
 all in one run, with each one's speedup over the paper procedure. The last line reads
-`speedup_vs_paper=<ratio>`: the DPM-Solver++ path's speedup on the CPU default model (on the
-last of ``--configs``).
+`speedup_vs_paper=<ratio> paper_size_speedup=<ratio>`: the DPM-Solver++ path's speedup on the
+CPU default model (the last of ``--configs``) and at the paper's size (the first of
+``--configs``).
 
 The text branch reads "make a fist" encoded as the pipeline encodes it
 (``HandDenoiser.encode_text``: sentence embedding, plus word tokens for a denoiser with
@@ -113,7 +114,7 @@ def main(argv: list[str] | None = None) -> None:
 
     procedures = [("paper", "ddpm", args.paper_steps), ("ddim", "ddim", 50), ("dpm", "dpm", 20)]
     print(f"device {args.device}, {torch.get_num_threads()} threads, batch 1, one window")
-    speedup = float("nan")
+    speedups = []
     for size in args.configs:
         config = _model_config(size)
         torch.manual_seed(0)
@@ -140,8 +141,8 @@ def main(argv: list[str] | None = None) -> None:
             print(
                 f"  {name:5s} ({sampler}-{steps}, 2 branches + 3 blends): {seconds[name]:8.3f} s/sample  x{ratio:.1f}"
             )
-        speedup = seconds["paper"] / seconds["dpm"]
-    print(f"speedup_vs_paper={speedup:.1f}")
+        speedups.append(seconds["paper"] / seconds["dpm"])
+    print(f"speedup_vs_paper={speedups[-1]:.1f} paper_size_speedup={speedups[0]:.1f}")
 
 
 if __name__ == "__main__":

@@ -344,3 +344,30 @@ def test_two_processes_write_the_same_files_as_one_bit_for_bit(tiny_model_folder
     expected = _arrays(tmp_path / "one")
     assert len(expected) == 7
     _assert_identical(_arrays(tmp_path / "two"), expected)
+
+
+def test_a_list_call_takes_one_seed_per_body(pipe, bodies) -> None:
+    a, b = load_motion(bodies / "a.npz"), load_motion(bodies / "sub/c.npz")
+    batched = pipe(body=[a, b], seed=[5, 9])
+    for motion, seed, result in zip((a, b), (5, 9), batched, strict=True):
+        alone = pipe(body=motion, seed=seed).hand_pose
+        np.testing.assert_allclose(result.hand_pose, alone, atol=1e-4)
+    other = pipe(body=[a, b], seed=[5, 10])  # the second body's seed only
+    np.testing.assert_array_equal(other[0].hand_pose, batched[0].hand_pose)
+    assert not np.allclose(other[1].hand_pose, batched[1].hand_pose, atol=1e-3)
+    with pytest.raises(ValueError, match="Got 1 seeds for 2 conditions"):
+        pipe(body=[a, b], seed=[5])
+
+
+def test_a_file_with_some_samples_written_gets_only_the_others(pipe, bodies, tmp_path) -> None:
+    out = tmp_path / "out"
+    generate_dataset(pipe, f"{bodies}/*.npz", out, num_samples=2, text="wave")
+    reference = _arrays(out)
+    assert sorted(reference) == ["a_000.npz", "a_001.npz", "b_000.npz", "b_001.npz"]
+    kept = os.stat(out / "a_000.npz")
+    (out / "a_001.npz").unlink()  # as a kill between the renames of one file's samples leaves it
+    summary = generate_dataset(pipe, f"{bodies}/*.npz", out, num_samples=2, text="wave")
+    assert summary.done == ["a.npz"] and summary.skipped == ["b.npz"]
+    after = os.stat(out / "a_000.npz")
+    assert (after.st_ino, after.st_mtime_ns) == (kept.st_ino, kept.st_mtime_ns)
+    _assert_identical(_arrays(out), reference)

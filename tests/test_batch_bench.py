@@ -18,7 +18,8 @@ def test_bench_batch_prints_the_rates_and_checks_the_outputs(
     bench.main([*argv, "--checkpoint", str(tiny_model_folder), "--workdir", str(tmp_path)])
     lines = capsys.readouterr().out.splitlines()
     header = re.fullmatch(
-        r"files=4 frames=(\d+) lengths=(\d+)\.\.(\d+) threads=1 files_per_batch=2", lines[0]
+        r"files=4 frames=(\d+) lengths=(\d+)\.\.(\d+) threads_per_process=1 files_per_batch=2",
+        lines[0],
     )
     lengths = {p.name: len(np.load(p)["poses"]) for p in (tmp_path / "bodies").glob("*.npz")}
     assert int(header[1]) == sum(lengths.values()) and len(lengths) == 4

@@ -101,8 +101,12 @@ def test_bench_sampling_feeds_each_text_denoiser_its_own_input(
         assert labels == ["ddpm-3", "ddim-50", "dpm-20"]
         seconds = [_numbers(row.split(":")[1])[0] for row in rows]
         assert all(0 < s < math.inf for s in seconds) and rows[0].endswith("x1.0")
-    # The last line is the last model's DPM-Solver++ ratio, printed on its row too.
-    assert lines[-1] == f"speedup_vs_paper={rows[2].rsplit('x', 1)[1]}" and len(lines) == 10
+    # The last line: the last and the first model's DPM-Solver++ ratios, printed on their rows.
+    first_dpm = lines[4].rsplit("x", 1)[1]
+    assert lines[-1] == (
+        f"speedup_vs_paper={rows[2].rsplit('x', 1)[1]} paper_size_speedup={first_dpm}"
+    )
+    assert len(lines) == 10
 
 
 def test_bench_synthetic_times_the_dataset_and_prints_its_statistics(load_script, capsys) -> None:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
 from pathlib import Path
 
 from both2hands.cli import generate_batch
@@ -13,6 +14,7 @@ from both2hands.cli.common import (
     add_precision,
     resolve_device,
 )
+from both2hands.cli.outputs import check_output_paths
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -188,7 +190,6 @@ def run(args: argparse.Namespace) -> int | None:
         return generate_batch.run(args)
     import time
 
-    from both2hands.motion import save_bvh
     from both2hands.pipeline import Both2HandsPipeline
 
     check_args(args)
@@ -239,22 +240,7 @@ def run(args: argparse.Namespace) -> int | None:
             f"text encoder takes at most {error.limit}: shorten it."
         ) from None
     clock = time.perf_counter()
-    written = result.save(args.out, _output_writer(args))
-    if args.bvh is not None:
-        save_bvh(args.bvh, result.motions[0], pipe.model.skeleton)
-        written.append(args.bvh)
-    if args.gltf is not None:
-        from both2hands.motion.gltf import save_gltf
-
-        save_gltf(args.gltf, result.motions[0], pipe.model.skeleton)
-        written.append(args.gltf)
-    if args.render is not None:
-        from both2hands.render import render_motion
-
-        title = args.text or "body-conditioned hands"
-        written.append(
-            render_motion(result.motions[0], args.render, skeleton=pipe.model.skeleton, title=title)
-        )
+    written = result.save(args.out, _output_writer(args), also=_extra_writers(args, result, pipe))
     write_seconds = time.perf_counter() - clock
     for path in written:
         print(f"wrote {path}")
@@ -266,7 +252,8 @@ def run(args: argparse.Namespace) -> int | None:
 
 
 def _check_outputs(args: argparse.Namespace) -> None:
-    """Refuse output names whose format does not fit the body, before any work."""
+    """Refuse output names whose format does not fit the body, and outputs that cannot be
+    written (a folder, a missing or read-only folder, two outputs on one file), before any work."""
     body_is_bvh = args.body is not None and Path(args.body).suffix.lower() == ".bvh"
     if args.out.suffix not in (".npz", ".bvh"):
         raise CommandError(
@@ -278,6 +265,7 @@ def _check_outputs(args: argparse.Namespace) -> None:
             f"--out {args.out}: a .bvh output is the --body BVH file with generated fingers; "
             "give --body take.bvh, or write .npz and add --bvh for the SMPL-H skeleton."
         )
+    check_output_paths(_output_paths(args))
     if args.out.suffix == ".bvh":
         from both2hands.motion.retarget import retarget_bvh
 
@@ -297,11 +285,45 @@ def _check_outputs(args: argparse.Namespace) -> None:
             check_hand_mean(args.body, args.hand_mean)
 
 
+def _output_paths(args: argparse.Namespace) -> list[tuple[str, Path]]:
+    """Return ``(flag, path)`` for every file the request writes: each sample's, then the extras."""
+    from both2hands.batch import sample_paths
+    from both2hands.cli.limits import MAX_SAMPLES
+
+    count = args.num_samples if 1 <= args.num_samples <= MAX_SAMPLES else 1  # else refused later
+    outputs = [("--out", path) for path in sample_paths(args.out, count)]
+    extras = [("--bvh", args.bvh), ("--gltf", args.gltf), ("--render", args.render)]
+    return outputs + [(flag, path) for flag, path in extras if path is not None]
+
+
 def _print_rig_report(args: argparse.Namespace) -> None:
     from both2hands.motion.retarget import retarget_bvh
 
     for line in retarget_bvh(args.body, args.rig_map).report():
         print(line)
+
+
+def _extra_writers(args: argparse.Namespace, result, pipe) -> dict[Path, Callable[[Path], object]]:
+    """Return the writers of ``--bvh``, ``--gltf`` and ``--render`` (the first sample), by path;
+    they are written with the samples, all or nothing (``GenerationResult.save``)."""
+    first, skeleton = result.motions[0], pipe.model.skeleton
+    writers: dict[Path, Callable[[Path], object]] = {}
+    if args.bvh is not None:
+        from both2hands.motion import save_bvh
+
+        writers[args.bvh] = lambda path: save_bvh(path, first, skeleton)
+    if args.gltf is not None:
+        from both2hands.motion.gltf import save_gltf
+
+        writers[args.gltf] = lambda path: save_gltf(path, first, skeleton)
+    if args.render is not None:
+        from both2hands.render import render_motion
+
+        title = args.text or "body-conditioned hands"
+        writers[args.render] = lambda path: render_motion(
+            first, path, skeleton=skeleton, title=title
+        )
+    return writers
 
 
 def _output_writer(args: argparse.Namespace):

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from both2hands.cli.common import CommandError
+from both2hands.cli.outputs import check_output_paths
 
 
 def register(commands: argparse._SubParsersAction) -> None:
@@ -41,17 +42,22 @@ def run(args: argparse.Namespace) -> None:
         raise CommandError("give --out PREVIEW (.gif, .mp4, .png), --gltf FILE.glb, or both.")
     if args.gltf is not None and args.gltf.suffix not in (".glb", ".gltf"):
         raise CommandError(f"--gltf {args.gltf}: use a name ending in .glb or .gltf.")
+    outputs = [(flag, path) for flag, path in (("--out", args.out), ("--gltf", args.gltf)) if path]
+    check_output_paths(outputs)
+    from both2hands.files import staged_writes
     from both2hands.motion import load_motion
     from both2hands.motion.demo import demo_motion
 
     motion = demo_motion() if args.motion == "demo" else load_motion(args.motion)
-    if args.out is not None:
-        from both2hands.render import render_motion
+    with staged_writes([path for _, path in outputs]) as temporaries:
+        for (flag, _), temporary in zip(outputs, temporaries, strict=True):
+            if flag == "--out":
+                from both2hands.render import render_motion
 
-        written = render_motion(motion, args.out, fps=args.fps, max_frames=args.max_frames)
-        print(f"wrote {written}")
-    if args.gltf is not None:
-        from both2hands.motion.gltf import save_gltf
+                render_motion(motion, temporary, fps=args.fps, max_frames=args.max_frames)
+            else:
+                from both2hands.motion.gltf import save_gltf
 
-        save_gltf(args.gltf, motion)
-        print(f"wrote {args.gltf}")
+                save_gltf(temporary, motion)
+    for _, path in outputs:
+        print(f"wrote {path}")

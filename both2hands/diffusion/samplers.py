@@ -174,15 +174,16 @@ class DpmSolverSampler(Sampler):
         # σ_t of the variance-exploding form, x_t / α_t = x0 + σ_t ε, at each step, then 0.
         sigmas = ((1 - alphas_cumprod) / alphas_cumprod) ** 0.5
         self.sigmas = torch.cat((sigmas[self.timesteps], torch.zeros(1)))
+        # α_t, σ_t of x_t = α_t x0 + σ_t ε and λ_t = log(α_t / σ_t), per step (the last: σ = 0).
+        self._alphas = 1 / (self.sigmas**2 + 1) ** 0.5
+        self._noise_scales = self.sigmas * self._alphas
+        self._lambdas = torch.log(self._alphas) - torch.log(self._noise_scales)
         self._index: int | None = None
         self._previous_clean: torch.Tensor | None = None
 
     def _alpha_sigma_lambda(self, index: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Return α_t, σ_t (of x_t = α_t x0 + σ_t ε) and λ_t = log(α_t / σ_t) at step ``index``."""
-        sigma = self.sigmas[index]
-        alpha = 1 / (sigma**2 + 1) ** 0.5
-        sigma = sigma * alpha
-        return alpha, sigma, torch.log(alpha) - torch.log(sigma)
+        return self._alphas[index], self._noise_scales[index], self._lambdas[index]
 
     def step(
         self,

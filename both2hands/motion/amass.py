@@ -9,14 +9,15 @@ save. Files are read with ``allow_pickle=False``: a pickled object in an archive
 
 from __future__ import annotations
 
-import zipfile
 from pathlib import Path
 
 import numpy as np
 
 from both2hands.files import atomic_write
-from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
+from both2hands.motion.errors import MotionFormatError, checked_array
+from both2hands.motion.limits import check_frame_rate, check_length, describe
 from both2hands.motion.motion import POSES_DIM, Motion, with_up_axis
+from both2hands.motion.npz import read_npz, write_npz
 
 __all__ = ["FRAME_RATE_KEYS", "load_amass", "save_amass"]
 
@@ -42,7 +43,7 @@ def load_amass(path: str | Path, up_axis: str = "auto") -> Motion:
             non-positive frame rate, or an unknown gender (``MotionFileNotFoundError`` if missing).
     """
     path = Path(path)
-    arrays = _read_npz(path)
+    arrays = read_npz(path, "an AMASS SMPL+H .npz", frame_keys=("poses", "trans"))
     source = str(path)
     for key in ("poses", "trans"):
         if key not in arrays:
@@ -52,11 +53,13 @@ def load_amass(path: str | Path, up_axis: str = "auto") -> Motion:
             )
     poses = checked_array(source, "poses", arrays["poses"], (None, POSES_DIM))
     trans = checked_array(source, "trans", arrays["trans"], (None, 3), frames=len(poses))
+    fps = _frame_rate(source, arrays)
+    check_length(source, len(poses), fps)
     betas = arrays.get("betas")
     motion = Motion.from_poses(
         poses,
         trans,
-        fps=_frame_rate(source, arrays),
+        fps=fps,
         betas=None if betas is None else checked_array(source, "betas", betas, (betas.size,)),
         gender=_gender(source, arrays.get("gender")),
         extras={key: value for key, value in arrays.items() if key not in _CORE_KEYS},
@@ -85,38 +88,11 @@ def save_amass(path: str | Path, motion: Motion) -> None:
             f"{motion.source}: extras {clashes} clash with AMASS keys written from fields."
         )
     with atomic_write(Path(path)) as file:
-        np.savez(file, **arrays, **motion.extras)
-
-
-def _read_npz(path: Path) -> dict[str, np.ndarray]:
-    """Return every array of the ``.npz`` archive at ``path``, read without pickle."""
-    if not path.is_file():
-        raise MotionFileNotFoundError(f"{path}: no such file (expected an AMASS .npz).")
-    if not zipfile.is_zipfile(path):
-        raise MotionFormatError(f"{path}: not an .npz archive (expected an AMASS SMPL+H .npz).")
-    try:
-        with np.load(path, allow_pickle=False) as archive:
-            return {key: _read_key(path, archive, key) for key in archive.files}
-    except (OSError, EOFError, zipfile.BadZipFile) as error:
-        raise MotionFormatError(f"{path}: corrupt .npz archive ({error}).") from error
-
-
-def _read_key(path: Path, archive: np.lib.npyio.NpzFile, key: str) -> np.ndarray:
-    """Return one array of ``archive``; pickled objects and non-array members are refused."""
-    try:
-        array = archive[key]
-    except ValueError as error:
-        raise MotionFormatError(
-            f"{path}: key '{key}' cannot be read ({error}); "
-            "AMASS archives hold plain numeric and string arrays."
-        ) from error
-    if not isinstance(array, np.ndarray):
-        raise MotionFormatError(f"{path}: archive member '{key}' is not a .npy array.")
-    return array
+        write_npz(file, {**arrays, **motion.extras})
 
 
 def _frame_rate(source: str, arrays: dict[str, np.ndarray]) -> float:
-    """Return the frame rate from the first frame-rate key present, checked to be positive."""
+    """Return the frame rate from the first frame-rate key present, checked to be in range."""
     key = next((key for key in FRAME_RATE_KEYS if key in arrays), None)
     if key is None:
         raise MotionFormatError(
@@ -126,8 +102,10 @@ def _frame_rate(source: str, arrays: dict[str, np.ndarray]) -> float:
     fps = float(value.reshape(-1)[0]) if value.size == 1 and value.dtype.kind in "fiu" else np.nan
     if not (np.isfinite(fps) and fps > 0):
         raise MotionFormatError(
-            f"{source}: key '{key}' is {value!r}, expected a positive number of frames per second."
+            f"{source}: key '{key}' is {describe(value)}, expected a positive number of frames "
+            "per second."
         )
+    check_frame_rate(source, fps, f"key '{key}'")
     return fps
 
 
@@ -141,6 +119,6 @@ def _gender(source: str, value: np.ndarray | None) -> str | None:
     gender = item.strip().lower() if isinstance(item, str) else None
     if gender not in _GENDERS:
         raise MotionFormatError(
-            f"{source}: key 'gender' is {value!r}, expected one of {', '.join(_GENDERS)}."
+            f"{source}: key 'gender' is {describe(value)}, expected one of {', '.join(_GENDERS)}."
         )
     return gender

@@ -16,13 +16,22 @@ the same way.
 
 from __future__ import annotations
 
+import math
+import os
+import pickle
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from joblib.numpy_pickle import NumpyUnpickler
+from joblib.numpy_pickle import NumpyArrayWrapper, NumpyUnpickler
 
-from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
+from both2hands.motion.errors import (
+    MotionFileNotFoundError,
+    MotionFormatError,
+    checked_array,
+    one_line,
+)
+from both2hands.motion.limits import MAX_PICKLE_BYTES, check_file_size, check_length, describe
 from both2hands.motion.motion import Motion
 
 __all__ = ["ALLOWED_PICKLE_GLOBALS", "BOTH57M_FPS", "load_both57m"]
@@ -48,18 +57,52 @@ ALLOWED_PICKLE_GLOBALS = frozenset(
 
 _ROTATION_SHAPES = {"root_orient": (3,), "body_pose": (21, 3), "hand_pose": (30, 3)}
 _TEXT_KEYS = {"hand": "hand_cond", "body": "body_cond"}
+_MAX_SENTENCES = 100
+_MAX_DATA_PATH = 4096
 
 
 class _AllowListUnpickler(NumpyUnpickler):
     """joblib's unpickler, refusing every global outside ``ALLOWED_PICKLE_GLOBALS``."""
 
+    dispatch = NumpyUnpickler.dispatch.copy()
+
     def find_class(self, module: str, name: str) -> Any:
         if (module, name) not in ALLOWED_PICKLE_GLOBALS:
+            named = " ".join(f"{module}.{name}".split())[:80]
             raise MotionFormatError(
-                f"{self.filename}: refused to load pickled global '{module}.{name}'; a BOTH57M "
+                f"{self.filename}: refused to load pickled global '{named}'; a BOTH57M "
                 "file may only hold lists, dicts, strings, numbers and numpy arrays."
             )
         return super().find_class(module, name)
+
+    def load_build(self) -> None:
+        """Check a joblib array's claimed size against the bytes left in the file, then read it."""
+        if len(self.stack) >= 2 and isinstance(self.stack[-2], NumpyArrayWrapper):
+            self._check_array_size(self.stack[-1])
+        NumpyUnpickler.load_build(self)
+
+    dispatch[pickle.BUILD[0]] = load_build
+
+    def _check_array_size(self, state: object) -> None:
+        shape = state.get("shape") if isinstance(state, dict) else None
+        dtype = state.get("dtype") if isinstance(state, dict) else None
+        if not (
+            isinstance(shape, tuple)
+            and all(isinstance(n, int) and n >= 0 for n in shape)
+            and isinstance(dtype, np.dtype)
+        ):
+            raise MotionFormatError(
+                f"{self.filename}: a pickled array has no valid shape and dtype."
+            )
+        if dtype.hasobject:
+            return  # read by a nested unpickler with this allow-list, from the file's own bytes
+        claimed = math.prod(shape) * dtype.itemsize
+        left = os.fstat(self.file_handle.fileno()).st_size - self.file_handle.tell()
+        if claimed > left:
+            raise MotionFormatError(
+                f"{self.filename}: a pickled array claims shape {shape[:8]} ({claimed} bytes) but "
+                f"only {left} bytes follow; the file is corrupt or truncated."
+            )
 
 
 def load_both57m(path: str | Path) -> list[Motion]:
@@ -86,15 +129,14 @@ def _unpickle(path: Path) -> object:
     """Return the object pickled in ``path``, loaded with the allow-list unpickler."""
     if not path.is_file():
         raise MotionFileNotFoundError(f"{path}: no such file (expected a BOTH57M .p pickle).")
+    check_file_size(path, MAX_PICKLE_BYTES, "a BOTH57M pickle")
     with open(path, "rb") as file:
         try:
             return _AllowListUnpickler(str(path), file, ensure_native_byte_order=True).load()
         except MotionFormatError:
             raise
         except Exception as error:  # a corrupt pickle can fail in many ways; report them as one
-            raise MotionFormatError(
-                f"{path}: not a readable pickle ({type(error).__name__}: {error})."
-            ) from error
+            raise MotionFormatError(f"{path}: not a readable pickle ({one_line(error)}).") from None
 
 
 def _clip_motion(source: str, clip: object) -> Motion:
@@ -103,18 +145,28 @@ def _clip_motion(source: str, clip: object) -> Motion:
         raise MotionFormatError(f"{source}: expected a dict per clip, found {type(clip).__name__}.")
     for key in ("trans", *_ROTATION_SHAPES):
         if key not in clip:
+            found = sorted(str(k)[:40] for k in clip if isinstance(k, str))[:12]
             raise MotionFormatError(
                 f"{source}: missing key '{key}'; a BOTH57M clip needs 'trans', "
-                f"{', '.join(map(repr, _ROTATION_SHAPES))}; found {sorted(map(str, clip))}."
+                f"{', '.join(map(repr, _ROTATION_SHAPES))}; found {found}."
+            )
+        if not isinstance(clip[key], np.ndarray):
+            raise MotionFormatError(
+                f"{source}: key '{key}' is {describe(clip[key])}, expected a numpy array."
             )
     trans = checked_array(source, "trans", clip["trans"], (None, 3))
     frames = trans.shape[0]
+    check_length(source, frames, BOTH57M_FPS)
     rotations = {
         key: checked_array(source, key, clip[key], (None, *shape), frames=frames)
         for key, shape in _ROTATION_SHAPES.items()
     }
     _check_seq_len(source, clip.get("seq_len", frames), frames)
-    extras = {"data_path": np.array(str(clip["data_path"]))} if "data_path" in clip else {}
+    extras = (
+        {"data_path": np.array(_data_path(source, clip["data_path"]))}
+        if "data_path" in clip
+        else {}
+    )
     return Motion(
         root_translation=trans,
         **rotations,
@@ -133,13 +185,35 @@ def _check_seq_len(source: str, seq_len: object, frames: int) -> None:
     """Raise unless the clip's ``seq_len`` equals its number of frames."""
     if not (isinstance(seq_len, (int, np.integer)) and int(seq_len) == frames):
         raise MotionFormatError(
-            f"{source}: key 'seq_len' is {seq_len!r}, expected {frames} (the length of 'trans')."
+            f"{source}: key 'seq_len' is {describe(seq_len)}, expected {frames} (the length of "
+            "'trans')."
         )
 
 
+def _data_path(source: str, value: object) -> str:
+    """Return a clip's ``data_path``, checked to be a string of reasonable length."""
+    if not isinstance(value, str) or len(value) > _MAX_DATA_PATH:
+        raise MotionFormatError(
+            f"{source}: key 'data_path' is {describe(value)}, expected a string of at most "
+            f"{_MAX_DATA_PATH} characters."
+        )
+    return str(value)
+
+
 def _sentences(source: str, texts: object, key: str) -> list[str]:
-    """Return a clip's ``key`` texts (a str, or a list or array of str) as a list of str."""
-    texts = [texts] if isinstance(texts, str) else list(np.asarray(texts, dtype=object).reshape(-1))
-    if not all(isinstance(text, str) for text in texts):
-        raise MotionFormatError(f"{source}: key '{key}' must hold strings, found {texts!r:.80}.")
+    """Return a clip's ``key`` texts (a str, or a list, tuple or 1-D array of str) as a list."""
+    if isinstance(texts, np.ndarray) and texts.ndim <= 1 and texts.dtype.kind in "UO":
+        texts = texts.reshape(-1).tolist()
+    elif isinstance(texts, str):
+        texts = [texts]
+    if not isinstance(texts, list | tuple) or len(texts) > _MAX_SENTENCES:
+        raise MotionFormatError(
+            f"{source}: key '{key}' is {describe(texts)}, expected a list of at most "
+            f"{_MAX_SENTENCES} strings."
+        )
+    wrong = next((text for text in texts if not isinstance(text, str)), None)
+    if wrong is not None:
+        raise MotionFormatError(
+            f"{source}: key '{key}' must hold strings, found {describe(wrong)}."
+        )
     return [str(text) for text in texts]

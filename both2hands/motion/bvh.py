@@ -27,6 +27,14 @@ import torch
 from both2hands.files import atomic_write
 from both2hands.geometry import JOINT_NAMES, PARENTS, Skeleton
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
+from both2hands.motion.limits import (
+    MAX_BVH_BYTES,
+    MAX_BVH_DEPTH,
+    MAX_BVH_JOINTS,
+    check_file_size,
+    check_frame_rate,
+    check_length,
+)
 from both2hands.motion.motion import Motion
 
 __all__ = ["BVH_ROTATION_ORDER", "BvhMotion", "load_bvh", "save_bvh"]
@@ -96,6 +104,7 @@ def load_bvh(path: str | Path) -> BvhMotion:
     path = Path(path)
     if not path.is_file():
         raise MotionFileNotFoundError(f"{path}: no such file (expected a .bvh).")
+    check_file_size(path, MAX_BVH_BYTES, "a BVH file")
     lines = path.read_text(encoding="utf-8", errors="replace").splitlines()
     motion_line = next((n for n, line in enumerate(lines) if line.strip() == "MOTION"), None)
     if motion_line is None:
@@ -103,6 +112,8 @@ def load_bvh(path: str | Path) -> BvhMotion:
     joints = _HierarchyReader(str(path), lines[:motion_line]).read()
     channels = sum(len(joint.channels) for joint in joints)
     fps, values = _read_motion(str(path), lines, motion_line, channels)
+    check_frame_rate(str(path), fps, "the frame rate (1 / Frame Time)")
+    check_length(str(path), len(values), fps)
     return _assemble(joints, fps, values)
 
 
@@ -157,6 +168,7 @@ class _HierarchyReader:
         ]
         self.position = 0
         self.joints: list[_Joint] = []
+        self.depth = 0
 
     def read(self) -> list[_Joint]:
         """Return the joints in file order; the section must be exactly one ROOT block."""
@@ -171,6 +183,11 @@ class _HierarchyReader:
 
     def _joint(self, parent: int) -> None:
         index = len(self.joints)
+        if index >= MAX_BVH_JOINTS or self.depth >= MAX_BVH_DEPTH:
+            self._fail(
+                f"more than {MAX_BVH_JOINTS} joints or nested deeper than {MAX_BVH_DEPTH} levels"
+            )
+        self.depth += 1
         name = self._next("a joint name")
         self._expect("{")
         self._expect("OFFSET")
@@ -187,6 +204,7 @@ class _HierarchyReader:
                 self._end_site()
             else:
                 self._fail(f"expected JOINT, End Site or '}}', found {token!r}")
+        self.depth -= 1
 
     def _end_site(self) -> None:
         for token in ("Site", "{", "OFFSET"):

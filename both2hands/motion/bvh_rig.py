@@ -32,6 +32,14 @@ import torch
 from both2hands.files import atomic_write
 from both2hands.geometry import forward_kinematics
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
+from both2hands.motion.limits import (
+    MAX_BVH_BYTES,
+    MAX_BVH_DEPTH,
+    MAX_BVH_JOINTS,
+    check_file_size,
+    check_frame_rate,
+    check_length,
+)
 
 __all__ = ["RigBvh", "RigJoint", "read_rig_bvh"]
 
@@ -218,12 +226,17 @@ def read_rig_bvh(path: str | Path) -> RigBvh:
     path = Path(path)
     if not path.is_file():
         raise MotionFileNotFoundError(f"{path}: no such file (expected a .bvh).")
+    check_file_size(path, MAX_BVH_BYTES, "a BVH file")
     text = path.read_bytes().decode("utf-8", errors="surrogateescape")
     lines = text.splitlines(keepends=True)
-    reader = _Reader(str(path), lines)
+    # Only the hierarchy and the MOTION header are read token by token; the frames line by line.
+    header_end = next((n for n, line in enumerate(lines) if "Time:" in line), len(lines) - 1)
+    reader = _Reader(str(path), lines[: header_end + 1])
     joints = reader.hierarchy()
     frames_at, declared, time_at, frame_time = reader.motion_header()
+    check_frame_rate(str(path), 1.0 / frame_time, "the frame rate (1 / Frame Time)")
     frame_lines, values = _frame_values(str(path), lines, time_at + 1, joints)
+    check_length(str(path), len(frame_lines), 1.0 / frame_time)
     if declared != len(frame_lines):
         warnings.warn(
             f"{path}: line {frames_at + 1}: 'Frames: {declared}' but {len(frame_lines)} frame "
@@ -254,6 +267,7 @@ class _Reader:
         self.position = 0
         self.joints: list[RigJoint] = []
         self.columns = 0
+        self.depth = 0
 
     def hierarchy(self) -> list[RigJoint]:
         """Return the joints of the one ROOT block, in file order."""
@@ -281,6 +295,11 @@ class _Reader:
 
     def _joint(self, parent: int) -> None:
         index, line = len(self.joints), self._line() + 1
+        if index >= MAX_BVH_JOINTS or self.depth >= MAX_BVH_DEPTH:
+            self._fail(
+                f"more than {MAX_BVH_JOINTS} joints or nested deeper than {MAX_BVH_DEPTH} levels"
+            )
+        self.depth += 1
         name = self._next("a joint name")
         if name in {joint.name for joint in self.joints}:
             self._fail(f"joint name {name!r} appears twice; joint names must be unique")
@@ -307,6 +326,7 @@ class _Reader:
             else:
                 self._fail(f"expected JOINT, End Site or '}}' in joint {name!r}, found {token!r}")
             token = self._next(f"'}}' closing joint {name!r}")
+        self.depth -= 1
 
     def _channels(self, joint: str) -> tuple[str, ...]:
         count = self._next("a channel count")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["MotionFileNotFoundError", "MotionFormatError", "checked_array"]
+__all__ = ["MotionFileNotFoundError", "MotionFormatError", "checked_array", "one_line"]
 
 
 class MotionFormatError(ValueError):
@@ -17,6 +17,13 @@ class MotionFormatError(ValueError):
 
 class MotionFileNotFoundError(MotionFormatError, FileNotFoundError):
     """A motion file that does not exist; also a ``FileNotFoundError`` for callers expecting one."""
+
+
+def one_line(error: BaseException, limit: int = 200) -> str:
+    """Return ``error`` as one line of at most ``limit`` characters: its type and message."""
+    message = " ".join(str(error).split())
+    message = message if len(message) <= limit else message[: limit - 3] + "..."
+    return f"{type(error).__name__}: {message}" if message else type(error).__name__
 
 
 def checked_array(

@@ -10,6 +10,8 @@ every 4th frame, and 30 → 120 → 30 gives back the original.
 Extras: arrays whose first axis has one entry per frame are resampled too, floating-point ones
 linearly and others (integer, bool, text) by taking the nearest earlier-or-equal frame; all other
 extras, ``betas``, ``gender``, ``texts`` and ``source`` are kept.
+
+A result longer than ``MAX_FILE_FRAMES`` frames is refused before it is computed.
 """
 
 from __future__ import annotations
@@ -22,6 +24,8 @@ import torch
 
 from both2hands.geometry import NUM_HAND_JOINTS, axis_angle_to_quaternion, quaternion_to_axis_angle
 from both2hands.geometry.rotations import quaternion_conjugate, quaternion_multiply
+from both2hands.motion.errors import MotionFormatError
+from both2hands.motion.limits import MAX_FILE_FRAMES, MAX_FPS, MAX_SECONDS, MIN_FPS
 from both2hands.motion.motion import Motion
 
 __all__ = ["resample", "resampled_length"]
@@ -47,6 +51,13 @@ def resample(motion: Motion, target_fps: float, num_frames: int | None = None) -
         num_frames = resampled_length(motion.num_frames, motion.fps, target_fps)
     if num_frames < 1:
         raise ValueError(f"Resampled length must be at least one frame, got {num_frames}.")
+    if num_frames > MAX_FILE_FRAMES:  # checked before the per-frame arrays are allocated
+        raise MotionFormatError(
+            f"{motion.source}: {motion.num_frames} frames at {motion.fps:g} fps resample to "
+            f"{num_frames} frames at {target_fps:g} fps, at most {MAX_FILE_FRAMES} are accepted; "
+            f"frame rates from {MIN_FPS:g} to {MAX_FPS:g} fps and clips of at most "
+            f"{MAX_SECONDS:g} s keep within it."
+        )
     position = np.minimum(np.arange(num_frames) * motion.fps / target_fps, motion.num_frames - 1)
     before = np.floor(position).astype(np.int64)
     after = np.minimum(before + 1, motion.num_frames - 1)

@@ -26,15 +26,17 @@ Writing keeps every key and dtype of the input file and replaces only the hands 
 
 from __future__ import annotations
 
-import zipfile
+from collections.abc import Mapping
 from pathlib import Path
 
 import numpy as np
 
 from both2hands.files import atomic_write
-from both2hands.motion.amass import _frame_rate, _gender, _read_npz
+from both2hands.motion.amass import _frame_rate, _gender
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
+from both2hands.motion.limits import check_length
 from both2hands.motion.motion import Motion, with_up_axis
+from both2hands.motion.npz import npz_shapes, read_npz, write_npz
 
 __all__ = [
     "SMPLX_POSES_DIM",
@@ -49,35 +51,38 @@ SMPLX_POSES_DIM = 165
 _HANDS = slice(75, 165)
 _SPLIT_KEYS = ("root_orient", "pose_body", "pose_hand")
 _UP_AXIS = {"amass-smplx": "z", "beat2": "y"}
+_WHAT = "an SMPL-X .npz"
+_FRAME_KEYS = ("poses", "trans", "root_orient", "pose_body", "pose_hand")
 
 
 def smplx_layout(arrays: dict[str, np.ndarray]) -> str | None:
     """Return ``"amass-smplx"``, ``"beat2"`` or ``None`` (not SMPL-X) for an archive's arrays."""
-    poses = arrays.get("poses")
-    wide = poses is not None and poses.ndim == 2 and poses.shape[1] == SMPLX_POSES_DIM
-    if "expressions" in arrays and wide:
-        return "beat2"
-    model_type = np.asarray(arrays.get("surface_model_type", ""))
-    named = model_type.size == 1 and str(model_type.reshape(-1)[0]).lower() == "smplx"
-    if wide or named or "pose_jaw" in arrays or "pose_eye" in arrays:
-        return "amass-smplx"
-    return None
+    shapes = {key: np.shape(value) for key, value in arrays.items()}
+    return _layout(shapes, arrays.get("surface_model_type", ""))
 
 
 def is_smplx_npz(path: str | Path) -> bool:
-    """Return whether the ``.npz`` at ``path`` is an SMPL-X file (reads only its keys and ``poses``)."""
-    path = Path(path)
-    if not zipfile.is_zipfile(path):
-        return False
+    """Return whether the ``.npz`` at ``path`` is an SMPL-X file (reads only its headers and
+    ``surface_model_type``)."""
     try:
-        with np.load(path, allow_pickle=False) as archive:
-            names = set(archive.files)
-            keys = {key: np.zeros(0) for key in names}
-            for key in {"poses", "surface_model_type"} & names:
-                keys[key] = archive[key]
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile):
+        shapes = npz_shapes(path, _WHAT)
+        model_type = read_npz(path, _WHAT, keys=("surface_model_type",)).get("surface_model_type")
+    except MotionFormatError:
         return False  # the AMASS reader names what is wrong
-    return smplx_layout(keys) is not None
+    return _layout(shapes, "" if model_type is None else model_type) is not None
+
+
+def _layout(shapes: Mapping[str, tuple[int, ...]], model_type: object) -> str | None:
+    """Return the SMPL-X layout from the arrays' shapes and ``surface_model_type``."""
+    poses = shapes.get("poses")
+    wide = poses is not None and len(poses) == 2 and poses[1] == SMPLX_POSES_DIM
+    if "expressions" in shapes and wide:
+        return "beat2"
+    model_type = np.asarray(model_type)
+    named = model_type.size == 1 and str(model_type.reshape(-1)[0]).lower() == "smplx"
+    if wide or named or "pose_jaw" in shapes or "pose_eye" in shapes:
+        return "amass-smplx"
+    return None
 
 
 def load_smplx(
@@ -90,20 +95,22 @@ def load_smplx(
     space is not SMPL-H's).
     """
     path = Path(path)
-    arrays = _read_npz(path)
+    arrays = read_npz(path, _WHAT, frame_keys=_FRAME_KEYS)
     layout = smplx_layout(arrays)
     if layout is None:
         raise MotionFormatError(f"{path}: not an SMPL-X file (no 165-wide 'poses', no split keys).")
     source = str(path)
     poses = _poses(source, arrays)
     trans = checked_array(source, "trans", arrays.get("trans"), (None, 3), frames=len(poses))
+    fps = _frame_rate(source, arrays)
+    check_length(source, len(poses), fps)
     mean = _hand_mean(source, layout, hand_mean, required=False)
     motion = Motion(
         root_translation=trans,
         root_orient=poses[:, 0:3],
         body_pose=poses[:, 3:66].reshape(-1, 21, 3),
         hand_pose=(poses[:, _HANDS] + mean).reshape(-1, 30, 3),
-        fps=_frame_rate(source, arrays),
+        fps=fps,
         gender=_gender_or_none(source, arrays.get("gender")),
         source=source,
     )
@@ -119,7 +126,7 @@ def save_smplx_hands(
     present) get the hands, minus the mean hand pose where the layout stores them relative to it.
     """
     source = Path(source)
-    arrays = _read_npz(source)
+    arrays = read_npz(source, _WHAT, frame_keys=_FRAME_KEYS)
     layout = smplx_layout(arrays)
     if layout is None:
         raise MotionFormatError(f"{source}: not an SMPL-X file; cannot write SMPL-X hands from it.")
@@ -137,12 +144,12 @@ def save_smplx_hands(
     if "pose_hand" in arrays:
         written["pose_hand"] = hands.astype(arrays["pose_hand"].dtype)
     with atomic_write(Path(path)) as file:
-        np.savez(file, **written)
+        write_npz(file, written)
 
 
 def check_hand_mean(path: str | Path, hand_mean: str | Path | None) -> None:
     """Raise ``MotionFormatError`` now if hands could not be written back to the file at ``path``."""
-    layout = smplx_layout(_read_npz(Path(path)))
+    layout = smplx_layout(read_npz(Path(path), _WHAT, frame_keys=_FRAME_KEYS))
     if layout is not None:
         _hand_mean(str(path), layout, hand_mean, required=True)
 
@@ -181,18 +188,13 @@ def _hand_mean(
     model = Path(hand_mean)
     if not model.is_file():
         raise MotionFileNotFoundError(f"{model}: no such SMPL-X model file (for --hand-mean).")
-    try:
-        with np.load(model, allow_pickle=False) as archive:
-            means = [
-                np.asarray(archive[key], dtype=np.float64).reshape(-1)
-                for key in ("hands_meanl", "hands_meanr")
-            ]
-    except KeyError:
+    keys = ("hands_meanl", "hands_meanr")
+    arrays = read_npz(model, "an SMPL-X model .npz", keys=keys)
+    if any(key not in arrays or arrays[key].dtype.kind not in "fiu" for key in keys):
         raise MotionFormatError(
-            f"{model}: no 'hands_meanl'/'hands_meanr' keys; expected an SMPL-X model .npz."
-        ) from None
-    except (ValueError, OSError, EOFError, zipfile.BadZipFile) as error:
-        raise MotionFormatError(f"{model}: not a readable SMPL-X model .npz ({error}).") from None
+            f"{model}: no numeric 'hands_meanl'/'hands_meanr' keys; expected an SMPL-X model .npz."
+        )
+    means = [np.asarray(arrays[key], dtype=np.float64).reshape(-1) for key in keys]
     if any(mean.shape != (45,) for mean in means):
         raise MotionFormatError(f"{model}: 'hands_meanl'/'hands_meanr' must hold 45 values each.")
     return np.concatenate(means)

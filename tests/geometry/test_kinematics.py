@@ -111,3 +111,24 @@ def test_fk_gradients_match_finite_differences():
         return positions, global_rotations
 
     assert torch.autograd.gradcheck(positions_and_rotations, (rotations, translation))
+
+
+def test_fk_of_a_multi_axis_batch_equals_smplx_per_row_and_is_contiguous():
+    skeleton = Skeleton.default()
+    rotations = _random_rotations(3, 5, 52, seed=3, dtype=torch.float32)
+    translation = torch.randn(3, 5, 3, generator=torch.Generator().manual_seed(4))
+    global_rotations, positions = forward_kinematics(
+        rotations, skeleton.offsets, PARENTS, translation
+    )
+    assert global_rotations.shape == (3, 5, 52, 3, 3) and positions.shape == (3, 5, 52, 3)
+    assert global_rotations.is_contiguous() and positions.is_contiguous()
+    rest = skeleton.rest_joints().float().expand(15, 52, 3).contiguous()
+    expected, transforms = batch_rigid_transform(
+        rotations.reshape(15, 52, 3, 3), rest, torch.tensor(PARENTS), dtype=torch.float32
+    )
+    torch.testing.assert_close(
+        positions.reshape(15, 52, 3), expected + translation.reshape(15, 1, 3), atol=1e-5, rtol=0
+    )
+    torch.testing.assert_close(
+        global_rotations.reshape(15, 52, 3, 3), transforms[..., :3, :3], atol=1e-5, rtol=0
+    )

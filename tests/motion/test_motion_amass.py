@@ -82,11 +82,11 @@ def test_failed_save_leaves_the_old_file_and_no_temporary(
     target = tmp_path / "out.npz"
     target.write_bytes(b"previous content")
 
-    def fail_midway(file, **arrays) -> None:
+    def fail_midway(file, arrays) -> None:
         file.write(b"half an archive")
         raise OSError("disk full")
 
-    monkeypatch.setattr(np, "savez", fail_midway)
+    monkeypatch.setattr("both2hands.motion.amass.write_npz", fail_midway)
     with pytest.raises(OSError, match="disk full"):
         save_amass(target, motion)
     assert target.read_bytes() == b"previous content"
