@@ -489,9 +489,10 @@ class _GifWriter(PillowWriter):
 
     def grab_frame(self, **savefig_kwargs) -> None:
         """Keep the frame now on the figure's canvas (``_blit_frames`` drew it), quantised."""
-        frame = Image.frombuffer(
-            "RGBA", self.frame_size, self.fig.canvas.buffer_rgba(), "raw", "RGBA", 0, 1
-        ).convert("RGB")
+        # Decoded as RGB straight from the RGBA buffer (the "RGBX" unpacker skips alpha).
+        frame = Image.frombytes(
+            "RGB", self.frame_size, self.fig.canvas.buffer_rgba(), "raw", "RGBX"
+        )
         if not self._palette_frames:
             self._palette_frames.append(frame.quantize(256, method=Image.Quantize.FASTOCTREE))
         else:

@@ -89,10 +89,15 @@ def drive(
         expect(page.locator('#downloads a[href$="/hands.glb"]')).to_be_visible(timeout=limit)
         viewed = time.perf_counter() - clock
         canvas = page.locator("#view3d canvas")
+        # The viewer plays the GLB's animation: two pictures of it differ. On a busy machine the
+        # viewer may still be loading, so look a few times before saying it does not move.
         page.wait_for_timeout(500)
-        before = canvas.screenshot()
-        page.wait_for_timeout(700)
-        moving = canvas.screenshot() != before  # the viewer plays the GLB's animation
+        before, moving = canvas.screenshot(), False
+        for _ in range(10):
+            page.wait_for_timeout(700)
+            if canvas.screenshot() != before:
+                moving = True
+                break
         expect(page.locator("#strip img")).to_be_visible(timeout=limit)
         expect(page.locator('#downloads a[href$="/hands.npz"]')).to_be_visible(timeout=limit)
         expect(page.locator('#downloads a[href$="/hands.bvh"]')).to_be_visible(timeout=limit)

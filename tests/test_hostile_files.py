@@ -10,6 +10,7 @@ request, which must leave no file behind.
 
 from __future__ import annotations
 
+import json
 import os
 import pickle
 import struct
@@ -23,7 +24,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bilateral.cli import main as bilateral_main
 from both2hands.cli import main as both2hands_main
 from both2hands.motion import MotionFormatError, load_motion, resample, save_amass
 from both2hands.motion.demo import demo_motion
@@ -223,8 +223,33 @@ def _render(motion: Path, out: Path) -> int:
     return both2hands_main(["render", str(motion), "--out", str(out)])
 
 
-def _predict(body: Path, out: Path) -> int:
-    return bilateral_main(["predict", "--body", str(body), "--out", str(out)])
+def _predict(*requests: tuple[Path, Path]) -> list[tuple[int, str]]:
+    """Return the exit status and stderr of ``bilateral predict`` for each ``(body, out)``.
+
+    Run in one child process from the repository root: ``tests/bilateral`` would shadow the
+    ``bilateral`` package for a test module at the top of ``tests/``.
+    """
+    script = (
+        "import contextlib, io, json, sys\n"
+        "from bilateral.cli import main\n"
+        "results = []\n"
+        "for body, out in json.loads(sys.argv[1]):\n"
+        "    err = io.StringIO()\n"
+        "    with contextlib.redirect_stderr(err):\n"
+        "        code = main(['predict', '--body', body, '--out', out])\n"
+        "    results.append((code, err.getvalue()))\n"
+        "print(json.dumps(results))\n"
+    )
+    argument = json.dumps([[str(body), str(out)] for body, out in requests])
+    done = subprocess.run(
+        [sys.executable, "-c", script, argument],
+        capture_output=True,
+        text=True,
+        check=True,
+        cwd=Path(__file__).resolve().parents[1],
+        env={**os.environ, "OMP_NUM_THREADS": "1"},
+    )
+    return [tuple(result) for result in json.loads(done.stdout.splitlines()[-1])]
 
 
 def _files(folder: Path) -> list[str]:
@@ -308,15 +333,31 @@ def test_generate_refuses_hostile_npz_files(
 
 
 @pytest.mark.parametrize("case", ["header claims 10^10 frames", "deflate bomb", "frame rate 1e-6"])
-def test_render_and_bilateral_predict_refuse_hostile_npz_files(
-    tmp_path, capsys, assert_refused, case
-):
+def test_render_refuses_hostile_npz_files(tmp_path, capsys, assert_refused, case):
     write, names = HOSTILE_NPZ[case]
     body = write(tmp_path / "body.npz")
     assert_refused(_render(body, tmp_path / "p.png"), capsys.readouterr().err, str(body), *names)
-    code = _predict(body, tmp_path / "o.npz")
-    assert_refused(code, capsys.readouterr().err, "bilateral predict: error:", str(body), *names)
     _assert_nothing_written(tmp_path, ["body.npz"])
+
+
+def test_bilateral_predict_refuses_hostile_files_and_outputs(tmp_path, assert_refused):
+    cases = []
+    for case in ("header claims 10^10 frames", "deflate bomb", "frame rate 1e-6"):
+        write, names = HOSTILE_NPZ[case]
+        body = write(tmp_path / f"body{len(cases)}.npz")
+        cases.append(((body, tmp_path / "o.npz"), [str(body), *names]))
+    for case in ("seq_len nested 10^5 deep", "data_path billion laughs"):
+        key, opcodes, names = HOSTILE_PICKLES[case]
+        body = _pickle_with(tmp_path / f"data{len(cases)}.p", key, opcodes)
+        cases.append(((Path(f"{body}#0"), tmp_path / "o.npz"), [f"{body}#0", *names]))
+    good = _amass_file(tmp_path / "good.npz")
+    (tmp_path / "folder.npz").mkdir()
+    cases.append(((good, tmp_path / "missing" / "o.npz"), ["--out", "does not exist"]))
+    cases.append(((good, tmp_path / "folder.npz"), ["--out", "is a folder"]))
+    inputs = _files(tmp_path)
+    for (code, stderr), (_, names) in zip(_predict(*(r for r, _ in cases)), cases, strict=True):
+        assert_refused(code, stderr, "bilateral predict: error:", *names)
+    _assert_nothing_written(tmp_path, inputs)
 
 
 def test_a_refused_bomb_is_never_decompressed(tmp_path):
@@ -371,7 +412,7 @@ HOSTILE_PICKLES = {
 
 
 @pytest.mark.parametrize("case", list(HOSTILE_PICKLES))
-def test_generate_and_predict_refuse_hostile_pickles(
+def test_generate_refuses_hostile_pickles(
     tiny_model_folder, tmp_path, capsys, assert_refused, case
 ):
     key, opcodes, names = HOSTILE_PICKLES[case]
@@ -380,7 +421,6 @@ def test_generate_and_predict_refuse_hostile_pickles(
     code = _generate(tiny_model_folder, spec, tmp_path / "out.npz", "--text", "wave")
     line = assert_refused(code, capsys.readouterr().err, f"{body}#0", *names)
     assert len(line) < 400
-    assert_refused(_predict(spec, tmp_path / "o.npz"), capsys.readouterr().err, *names)
     _assert_nothing_written(tmp_path, ["data.p"])
 
 
@@ -611,15 +651,13 @@ def test_all_outputs_of_a_request_are_written_together(tiny_model_folder, tmp_pa
     assert "HIERARCHY" in (tmp_path / "hands.bvh").read_text()
 
 
-def test_render_and_predict_check_their_outputs_first(
+def test_render_checks_its_outputs_first_and_writes_all_or_nothing(
     tmp_path, body_npz, capsys, assert_refused, monkeypatch
 ):
     (tmp_path / "p.png").mkdir()
     assert_refused(
         _render(body_npz, tmp_path / "p.png"), capsys.readouterr().err, "--out", "is a folder"
     )
-    code = _predict(body_npz, tmp_path / "missing" / "o.npz")
-    assert_refused(code, capsys.readouterr().err, "--out", "does not exist")
 
     def broken_gltf(path, motion):
         Path(path).write_bytes(b"half")

@@ -21,7 +21,7 @@ def check_output_paths(outputs: Iterable[tuple[str, Path]]) -> None:
     for flag, path in outputs:
         where = f"{flag} {path}"
         if path.is_dir():
-            raise CommandError(f"{where}: is a folder; expected a file name such as {path / 'x'}.")
+            raise CommandError(f"{where}: is a folder, expected the name of a file to write.")
         folder = path.parent
         if not folder.is_dir():
             state = "is not a folder" if folder.exists() else "does not exist"

@@ -43,8 +43,8 @@ MAX_FPS = 1000.0
 MAX_SECONDS = 600.0
 """The longest motion, in seconds: ten minutes, 18,000 frames at the model's 30 fps."""
 
-MAX_FILE_FRAMES = 150_000
-"""The most frames a motion file may hold: ten minutes at 250 fps."""
+MAX_FILE_FRAMES = 72_000
+"""The most frames a motion file may hold: ten minutes at 120 fps, the usual AMASS rate."""
 
 MAX_NPZ_BYTES = 512 * 2**20
 """The most bytes the arrays read from one ``.npz`` may take once uncompressed."""
@@ -102,7 +102,8 @@ def check_file_size(path: Path, limit: int, what: str) -> None:
     size = os.stat(path).st_size
     if size > limit:
         raise MotionFormatError(
-            f"{path}: the file is {_mib(size)}; {what} may be at most {_mib(limit)}."
+            f"{path}: the file is {size} bytes; {what} may be at most {limit} bytes "
+            f"({limit / 2**20:g} MiB)."
         )
 
 
@@ -127,7 +128,3 @@ def check_length(source: str, num_frames: int, fps: float) -> None:
             f"{source}: lasts {seconds:.6g} s ({num_frames} frames at {fps:g} fps), at most "
             f"{MAX_SECONDS:g} s are accepted; cut it into shorter clips."
         )
-
-
-def _mib(size: int) -> str:
-    return f"{size / 2**20:.1f} MiB"

@@ -9,6 +9,8 @@
 # sampled branch outputs (stage2.inputs, stage2.guidance). For smooth hands: the text denoiser's
 # output passes a learned temporal layer (output_smoothing), both stages add velocity and
 # acceleration terms to their losses, and every window is seen in its canonical frame (frame).
+# The exported model carries joint limits (model.joint_limits): the training data's largest angle
+# of each hand joint plus a margin, applied to every generated hand.
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).

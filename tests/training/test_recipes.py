@@ -1,6 +1,7 @@
 """The recipes under configs/: they load, variants hold only what differs from their base, the
 stage-2 ablations share the default's stage 1, and recipes of the earlier format still load."""
 
+import json
 from pathlib import Path
 
 import pytest
@@ -120,8 +121,14 @@ def test_the_summary_loss_weight_and_head_go_together(tmp_path):
         load_train_config(recipe)
 
 
-def test_the_shipped_model_folder_of_the_earlier_format_loads_with_its_summary_head():
-    folder = Path(__file__).resolve().parents[2] / "both2hands" / "assets" / "default_model"
-    assert '"summary_loss": 1.0' in (folder / "config.json").read_text()  # written before the move
-    config = read_model_config(folder)
+def test_a_model_folder_of_the_earlier_format_loads_with_its_summary_head(tmp_path):
+    shipped = Path(__file__).resolve().parents[2] / "both2hands" / "assets" / "default_model"
+    document = json.loads((shipped / "config.json").read_text())
+    # Written before the move: each denoiser held the loss weight instead of the head switch.
+    for name, weight in (("text_denoiser", 1.0), ("body_denoiser", 0.0)):
+        del document["config"][name]["summary_head"]
+        document["config"][name]["summary_loss"] = weight
+    (tmp_path / "config.json").write_text(json.dumps(document))
+    config = read_model_config(tmp_path)
     assert config.text_denoiser.summary_head and not config.body_denoiser.summary_head
+    assert config == read_model_config(shipped)
