@@ -49,6 +49,13 @@ CONFIG_CASES = {
         {"text_denoiser": {"summary_head": 1}},
         ["text_denoiser.summary_head", "true or false"],
     ),
+    "network size negative": (
+        {"text_denoiser": {"latent_dim": -4}},
+        ["latent_dim", "from 1 to 8192", "-4"],
+    ),
+    "network size huge": ({"blender": {"ff_dim": 10**9}}, ["ff_dim", "from 1 to 65536"]),
+    "no layers": ({"body_denoiser": {"num_layers": 0}}, ["num_layers", "from 1 to 64"]),
+    "dropout above one": ({"blender": {"dropout": 2.0}}, ["dropout", "[0, 1)"]),
     "joint limit a word": ({"joint_limits": ["a"] * 30}, ["joint_limits"]),
     "text encoder unknown": ({"text_encoder": {"name": "gpt"}}, ["text_encoder.name", "'gpt'"]),
     "text encoder nameless": ({"text_encoder": {}}, ["text_encoder.name", "None"]),

@@ -12,7 +12,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["SlotMemory", "SpatialResidualMemory", "TemporalMotionMemory"]
+__all__ = ["SlotMemory", "SpatialResidualMemory", "TemporalMotionMemory", "spatial_dependency"]
 
 _OUTER_PRODUCT_ELEMENTS = 1 << 18
 """Outer-product elements SRM builds at once (1 MiB of float32: 16 frames at C = 128)."""
@@ -85,13 +85,13 @@ class SpatialResidualMemory(nn.Module):
         """
         # Frame t's result becomes frame t + 1's feature: the last frame's would be dropped.
         current = hand[:, :-1]
-        following = current + _spatial_dependency(current, self.memory.read(body[:, :-1]))
+        following = current + spatial_dependency(current, self.memory.read(body[:, :-1]))
         if self.training:
             self.memory.update(body, hand)
         return torch.cat((hand[:, :1], following), dim=1)
 
 
-def _spatial_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
+def spatial_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
     """Return ``F_SH ⊗ softmax(F_Δ′ ⊗ F_SH)`` ``(..., dim)`` of features and reads ``(..., dim)``.
 
     Every frame's ``(dim, dim)`` outer product and softmax are 64 KiB each at C = 128, a whole
@@ -121,7 +121,7 @@ def _spatial_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Ten
 
 
 def _frames_dependency(hand: torch.Tensor, residual: torch.Tensor) -> torch.Tensor:
-    """Return ``_spatial_dependency`` of frames ``(frames, dim)`` (differentiable)."""
+    """Return ``spatial_dependency`` of frames ``(frames, dim)`` (differentiable)."""
     dependency = torch.softmax(residual[:, :, None] * hand[:, None, :], dim=-1)
     return torch.bmm(hand[:, None, :], dependency)[:, 0]
 

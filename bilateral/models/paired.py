@@ -19,7 +19,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from bilateral.models.memory import TemporalMotionMemory, _spatial_dependency
+from bilateral.models.memory import TemporalMotionMemory, spatial_dependency
 
 __all__ = ["PairedHands"]
 
@@ -209,7 +209,7 @@ class _SpatialMemory:
         current = hands[:, :, :-1]
         queries = body[:, :-1].reshape(1, -1, body.shape[-1])
         residual = self.reads(queries).view(current.shape)
-        following = current + _spatial_dependency(current, residual)
+        following = current + spatial_dependency(current, residual)
         return torch.cat((hands[:, :, :1], following), dim=2)
 
 

@@ -20,7 +20,7 @@ import torch
 from einops import rearrange
 from torch import nn
 
-from both2hands.models.layers import SinusoidalPositionalEncoding
+from both2hands.models.layers import SIZE_LIMITS, SinusoidalPositionalEncoding, check_sizes
 
 __all__ = ["RESIDUALS", "BlenderConfig", "CrossAttentionBlender"]
 
@@ -45,6 +45,9 @@ class BlenderConfig:
     correction), so the blender starts from the text-branch hands."""
 
     def __post_init__(self) -> None:
+        check_sizes(self, tuple(name for name in SIZE_LIMITS if hasattr(self, name)))
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}.")
         if self.residual not in RESIDUALS:
             raise ValueError(
                 f"blender residual must be one of {', '.join(RESIDUALS)}, got {self.residual!r}."

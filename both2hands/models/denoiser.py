@@ -32,8 +32,10 @@ from einops import rearrange
 from torch import nn
 
 from both2hands.models.layers import (
+    SIZE_LIMITS,
     SinusoidalPositionalEncoding,
     TimestepEmbedding,
+    check_sizes,
     decoder_inference,
 )
 from both2hands.text.base import token_padding_mask
@@ -92,6 +94,9 @@ class DenoiserConfig:
     max_frames: int = 1024
 
     def __post_init__(self) -> None:
+        check_sizes(self, tuple(name for name in SIZE_LIMITS if hasattr(self, name)))
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}.")
         if self.latent_dim % self.num_heads:
             raise ValueError(
                 f"latent_dim {self.latent_dim} is not divisible by num_heads {self.num_heads}."
@@ -108,9 +113,7 @@ class DenoiserConfig:
                 "summary_head reads the per-hand codes: it needs hand_text_layers > 0, got "
                 f"hand_text_layers={self.hand_text_layers}."
             )
-        if self.frames_per_token < 1:
-            raise ValueError(f"frames_per_token must be at least 1, got {self.frames_per_token}.")
-        if self.output_smoothing < 0 or (self.output_smoothing and self.output_smoothing % 2 == 0):
+        if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
             )

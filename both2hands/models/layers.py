@@ -8,11 +8,43 @@ import torch
 from torch import nn
 
 __all__ = [
+    "SIZE_LIMITS",
     "SinusoidalPositionalEncoding",
     "TimestepEmbedding",
+    "check_sizes",
     "decoder_inference",
     "sinusoidal_embedding",
 ]
+
+SIZE_LIMITS: dict[str, tuple[int, int]] = {
+    "hand_joints": (1, 64),
+    "feature_dim": (1, 64),
+    "body_joints": (0, 64),
+    "text_dim": (0, 8192),
+    "text_tokens": (0, 1024),
+    "text_layers": (0, 64),
+    "hand_text_layers": (0, 64),
+    "frames_per_token": (1, 64),
+    "output_smoothing": (0, 63),
+    "latent_dim": (1, 8192),
+    "num_layers": (1, 64),
+    "num_heads": (1, 256),
+    "ff_dim": (1, 65536),
+    "max_frames": (1, 100_000),
+}
+"""The range (inclusive) of each network size a config may give: a model folder that asks for
+more is refused before anything is built, so a tampered ``config.json`` cannot allocate without
+bound."""
+
+
+def check_sizes(config: object, names: tuple[str, ...]) -> None:
+    """Raise ``ValueError`` naming the first field of ``names`` that is not an int in its
+    ``SIZE_LIMITS`` range."""
+    for name in names:
+        value = getattr(config, name)
+        low, high = SIZE_LIMITS[name]
+        if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            raise ValueError(f"{name} must be an integer from {low} to {high}, got {value!r}.")
 
 
 def sinusoidal_embedding(

@@ -19,7 +19,7 @@ from both2hands.motion.limits import check_frame_rate, check_length, describe
 from both2hands.motion.motion import POSES_DIM, Motion, with_up_axis
 from both2hands.motion.npz import read_npz, write_npz
 
-__all__ = ["FRAME_RATE_KEYS", "load_amass", "save_amass"]
+__all__ = ["FRAME_RATE_KEYS", "load_amass", "read_frame_rate", "read_gender", "save_amass"]
 
 FRAME_RATE_KEYS = ("mocap_framerate", "mocap_frame_rate")
 _GENDERS = ("male", "female", "neutral")
@@ -53,7 +53,7 @@ def load_amass(path: str | Path, up_axis: str = "auto") -> Motion:
             )
     poses = checked_array(source, "poses", arrays["poses"], (None, POSES_DIM))
     trans = checked_array(source, "trans", arrays["trans"], (None, 3), frames=len(poses))
-    fps = _frame_rate(source, arrays)
+    fps = read_frame_rate(source, arrays)
     check_length(source, len(poses), fps)
     betas = arrays.get("betas")
     motion = Motion.from_poses(
@@ -61,7 +61,7 @@ def load_amass(path: str | Path, up_axis: str = "auto") -> Motion:
         trans,
         fps=fps,
         betas=None if betas is None else checked_array(source, "betas", betas, (betas.size,)),
-        gender=_gender(source, arrays.get("gender")),
+        gender=read_gender(source, arrays.get("gender")),
         extras={key: value for key, value in arrays.items() if key not in _CORE_KEYS},
         source=source,
     )
@@ -91,7 +91,7 @@ def save_amass(path: str | Path, motion: Motion) -> None:
         write_npz(file, {**arrays, **motion.extras})
 
 
-def _frame_rate(source: str, arrays: dict[str, np.ndarray]) -> float:
+def read_frame_rate(source: str, arrays: dict[str, np.ndarray]) -> float:
     """Return the frame rate from the first frame-rate key present, checked to be in range."""
     key = next((key for key in FRAME_RATE_KEYS if key in arrays), None)
     if key is None:
@@ -109,7 +109,7 @@ def _frame_rate(source: str, arrays: dict[str, np.ndarray]) -> float:
     return fps
 
 
-def _gender(source: str, value: np.ndarray | None) -> str | None:
+def read_gender(source: str, value: np.ndarray | None) -> str | None:
     """Return ``value`` (str, bytes, or a one-element array of either) as a lower-case gender."""
     if value is None:
         return None

@@ -32,7 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from both2hands.files import atomic_write
-from both2hands.motion.amass import _frame_rate, _gender
+from both2hands.motion.amass import read_frame_rate, read_gender
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError, checked_array
 from both2hands.motion.limits import check_length
 from both2hands.motion.motion import Motion, with_up_axis
@@ -102,7 +102,7 @@ def load_smplx(
     source = str(path)
     poses = _poses(source, arrays)
     trans = checked_array(source, "trans", arrays.get("trans"), (None, 3), frames=len(poses))
-    fps = _frame_rate(source, arrays)
+    fps = read_frame_rate(source, arrays)
     check_length(source, len(poses), fps)
     mean = _hand_mean(source, layout, hand_mean, required=False)
     motion = Motion(
@@ -203,6 +203,6 @@ def _hand_mean(
 def _gender_or_none(source: str, value: np.ndarray | None) -> str | None:
     """Return the gender; SMPL-X files may name model versions (``neutral_2020``), kept as None."""
     try:
-        return _gender(source, value)
+        return read_gender(source, value)
     except MotionFormatError:
         return None

@@ -104,7 +104,7 @@ def test_body_condition_reaches_both_hands_tokens_and_training_mode_runs(small_d
 
 
 def test_bad_patch_settings_are_clear_errors(small_denoiser):
-    with pytest.raises(ValueError, match="frames_per_token must be at least 1"):
+    with pytest.raises(ValueError, match="frames_per_token must be an integer from 1 to 64"):
         DenoiserConfig(frames_per_token=0)
     with pytest.raises(ValueError, match="hand_joints must be even"):
         DenoiserConfig(hand_joints=15, hand_tokens=True)
