@@ -61,6 +61,7 @@ from both2hands.evaluation.metrics import (
 )
 from both2hands.evaluation.motion_quality import AngularMotion, angular_motion, time_scores
 from both2hands.evaluation.pose_metrics import hand_pose_l2, mpjre_6d_scaled, mpjre_degrees
+from both2hands.evaluation.provenance import provenance
 from both2hands.evaluation.references import (
     constant_shape_hands,
     mean_hand_pose,
@@ -646,6 +647,9 @@ def run_protocol(
             "setup_seconds": round(setup_seconds, 1),
             "replication_seconds": replication_seconds,
             "threads": torch.get_num_threads(),
+            "provenance": provenance(
+                model=checkpoint, data=data_dir, evaluator=evaluator_dir or DEFAULT_EVALUATOR_PATH
+            ),
         },
         differences=_paired_differences(values),
     )

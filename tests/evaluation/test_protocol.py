@@ -42,6 +42,12 @@ def test_results_json_has_every_row_and_metric(result) -> None:
     assert document["clips"] == 40
     assert document["reference_splits"] == ["test_heldout_phrasing", "val"]
     assert document["config"]["replications"] == 2
+    from both2hands.evaluation.provenance import folder_digest
+
+    traced = document["provenance"]  # what the figures were computed on, by SHA-256
+    assert {"model", "data", "evaluator"} <= set(traced)
+    assert traced["model"]["sha256"] == folder_digest(document["checkpoint"])
+    assert traced["data"]["generator_version"] is not None
 
 
 def test_real_row_is_exact_against_itself_and_has_no_multimodality(result) -> None:
