@@ -3,7 +3,9 @@
 Every place that generates hands with a BOTH2Hands model is a thin client of ``generate_hands``:
 ``Both2HandsPipeline`` (one or many requests, with file formats and frame rates around it), the
 evaluation protocol's rows (``both2hands.evaluation.generation``) and the gesture gate
-(``both2hands.evaluation.gate``). For each request it cuts the body into the model's windows
+(``both2hands.evaluation.gate``); stage-2 training samples its blender inputs with the same
+per-batch step, ``sample_normalized_branches`` (on windows the training bank has already framed
+and normalised). For each request it cuts the body into the model's windows
 (``both2hands.motion.windows``), samples the windows of many requests in shared batches (padded
 to a common length, with a padding mask), projects the text branch onto the body (eq. 8), blends,
 and cross-fades the windows back into whole sequences.
@@ -18,15 +20,16 @@ every batch's noise in turn (the evaluation protocol's stream).
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Literal
 
 import torch
+from torch import nn
 
 from both2hands.checkpoint import LoadedModel
 from both2hands.diffusion import MotionDiffusion
-from both2hands.geometry import hand_pose_from_global
+from both2hands.geometry import NormalizationStats, Skeleton, hand_pose_from_global
 from both2hands.geometry.frames import CanonicalFrame, window_frames
 from both2hands.geometry.joint_limits import limit_hand_pose
 from both2hands.motion.windows import generation_starts, overlap_add
@@ -40,6 +43,7 @@ __all__ = [
     "SamplingSettings",
     "generate_hands",
     "local_hand_pose",
+    "sample_normalized_branches",
 ]
 
 GENERATED_ROWS = ("text_branch", "body_branch", "both2hands")
@@ -171,6 +175,63 @@ class _RequestNoise:
         }
 
 
+def sample_normalized_branches(
+    networks: Mapping[str, nn.Module],
+    stats: Mapping[str, NormalizationStats],
+    skeleton: Skeleton,
+    diffusion: MotionDiffusion,
+    body: torch.Tensor,
+    text: torch.Tensor | None,
+    *,
+    body_denoiser: bool,
+    settings: SamplingSettings,
+    guidance: float,
+    clamp: float | None = None,
+    padding: torch.Tensor | None = None,
+    generator: torch.Generator | None = None,
+    noise: dict[str, torch.Tensor] | None = None,
+) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
+    """Sample the branches of a batch of windows already in the networks' frame and normalised:
+    return ``(X_B, x_T, X_T)``, the body branch, the text branch's local hands and those
+    projected onto the body (eq. 8), each ``(batch, frames, 30, 9)`` normalised (None where the
+    branch is not run).
+
+    The step every generating path shares: ``generate_hands`` blends its result; stage-2
+    training keeps it as the blender's input (``both2hands.training.stage2_inputs``).
+
+    Args:
+        networks: ``body_denoiser`` and ``text_denoiser`` (eval mode).
+        stats, skeleton: the model's normalisation statistics and rest skeleton.
+        body: the normalised ``C_B`` ``(batch, frames, 22, 9)``; ``text`` the text denoiser's
+            input per row, or None for no text branch.
+        body_denoiser: run the body branch.
+        settings: sampler, steps, precision, progress (``guidance`` is the explicit argument).
+        clamp: x0 clamp in normalised space (the model's ``clamp``).
+    """
+    samples = sample_branches(
+        diffusion,
+        (body.shape[0], body.shape[1], 30, 9),
+        body_denoiser=networks["body_denoiser"] if body_denoiser else None,
+        body=body,
+        text_denoiser=networks["text_denoiser"] if text is not None else None,
+        text=text,
+        sampler=settings.sampler,
+        num_steps=settings.num_steps,
+        guidance=guidance,
+        clamp=clamp,
+        padding_mask=padding,
+        generator=generator,
+        show_progress=settings.show_progress,
+        precision=settings.precision,
+        noise=noise,
+    )
+    projected = None
+    if samples.hands_local is not None:
+        with torch.inference_mode():
+            projected = project_normalized(samples.hands_local, body, stats, skeleton)
+    return samples.hands_body, samples.hands_local, projected
+
+
 def _branch_names(request: HandRequest) -> list[str]:
     """The sampled branches of a request, in the order their noise is drawn."""
     return [
@@ -215,26 +276,24 @@ def _sample_batch(
         text = torch.cat([requests[w.request].text for w in chunk]).to(device)
         text = text.repeat_interleave(num_samples, dim=0)
     guidance = config.guidance if settings.guidance is None else settings.guidance
-    hands_body = hands_local = None
+    hands_body = hands_local = projected = None
     if first.body_denoiser or text is not None:
-        samples = sample_branches(
+        branches = sample_normalized_branches(
+            networks,
+            stats,
+            model.skeleton,
             diffusion,
-            (body.shape[0], length, 30, 9),
-            body_denoiser=networks["body_denoiser"] if first.body_denoiser else None,
-            body=body,
-            text_denoiser=networks["text_denoiser"] if text is not None else None,
-            text=text,
-            sampler=settings.sampler,
-            num_steps=settings.num_steps,
+            body,
+            text,
+            body_denoiser=first.body_denoiser,
+            settings=settings,
             guidance=guidance,
             clamp=config.clamp,
-            padding_mask=padding,
+            padding=padding,
             generator=generator,
-            show_progress=settings.show_progress,
-            precision=settings.precision,
             noise=noise,
         )
-        hands_body, hands_local = samples.hands_body, samples.hands_local
+        hands_body, hands_local, projected = branches
     if first.branch_hands is not None:
         plugin = [requests[w.request].branch_hands[:, w.start : w.start + w.length] for w in chunk]
         plugin = _pad(plugin, length, 1, repeat=True)
@@ -244,7 +303,7 @@ def _sample_batch(
     rows = {}
     with torch.inference_mode():
         if hands_local is not None:
-            rows["text_branch"] = project_normalized(hands_local, body, stats, model.skeleton)
+            rows["text_branch"] = projected
         if hands_body is not None:
             rows["body_branch"] = hands_body
         if hands_body is not None and hands_local is not None:

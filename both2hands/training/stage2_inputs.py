@@ -22,10 +22,9 @@ from safetensors.torch import load_file, save_file
 from tqdm.auto import tqdm
 
 from both2hands.diffusion import MotionDiffusion
+from both2hands.generation import SamplingSettings, sample_normalized_branches
 from both2hands.geometry import Skeleton
 from both2hands.models import HandDenoiser
-from both2hands.projection import project_normalized
-from both2hands.sampling import sample_branches
 from both2hands.training.data import FeatureBank
 
 __all__ = ["SampledBranchOutputs", "sample_branch_outputs"]
@@ -101,6 +100,8 @@ def sample_branch_outputs(
         seed: seeds which windows, which of their texts, and the sampling noise.
     """
     body_denoiser, text_denoiser = denoisers
+    networks = {"body_denoiser": body_denoiser, "text_denoiser": text_denoiser}
+    settings = SamplingSettings(sampler=sampler, num_steps=num_steps)
     generator = torch.Generator().manual_seed(seed)
     windows = torch.randperm(len(bank), generator=generator)[: min(count, len(bank))]
     parts: dict[str, list[torch.Tensor]] = {"text_index": [], "hands_body": [], "hands_text": []}
@@ -111,25 +112,21 @@ def sample_branch_outputs(
         disable=not show_progress,
     ):
         batch = bank.batch(windows[start : start + batch_size], generator=generator).to(device)
-        samples = sample_branches(
+        hands_body, hands_local, projected = sample_normalized_branches(
+            networks,
+            bank.stats,
+            skeleton,
             diffusion,
-            tuple(batch.hands_global.shape),
-            body_denoiser=body_denoiser,
-            body=batch.body,
-            text_denoiser=text_denoiser,
-            text=text_table[batch.text_index.cpu()].to(device, torch.float32),
-            sampler=sampler,
-            num_steps=num_steps,
+            batch.body,
+            text_table[batch.text_index.cpu()].to(device, torch.float32),
+            body_denoiser=True,
+            settings=settings,
             guidance=guidance,
-            padding_mask=batch.padding,
+            padding=batch.padding,
             generator=generator,
         )
-        projected = (
-            project_normalized(samples.hands_local, batch.body, bank.stats, skeleton)
-            if hand_projection
-            else samples.hands_local
-        )
+        hands_text = projected if hand_projection else hands_local
         parts["text_index"].append(batch.text_index.cpu())
-        parts["hands_body"].append(samples.hands_body.cpu().half())
-        parts["hands_text"].append(projected.cpu().half())
+        parts["hands_body"].append(hands_body.cpu().half())
+        parts["hands_text"].append(hands_text.cpu().half())
     return SampledBranchOutputs(windows=windows, **{k: torch.cat(v) for k, v in parts.items()})
