@@ -21,7 +21,6 @@ download, and skip (or fail under ``CI=true``) with the reason when a file is mi
 from __future__ import annotations
 
 import argparse
-import hashlib
 import os
 import shutil
 import sys
@@ -29,6 +28,8 @@ import tempfile
 import urllib.request
 from dataclasses import dataclass
 from pathlib import Path
+
+from both2hands.files import sha256_of
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 SHARED_FIXTURES = REPO_ROOT.parent / "shared" / "fixtures"
@@ -68,14 +69,6 @@ class ChecksumError(RuntimeError):
 def cache_folder() -> Path:
     """Return the download cache: ``$BOTH2HANDS_TEST_DATA`` or ``~/.cache/both2hands/test-data``."""
     return Path(os.environ.get(CACHE_VARIABLE) or DEFAULT_CACHE).expanduser()
-
-
-def sha256_of(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def _checked(path: Path, file: SampleFile) -> Path:

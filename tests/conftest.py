@@ -120,6 +120,35 @@ def tiny_model_writer() -> Callable[..., Path]:
     return write_tiny_model
 
 
+def write_tiny_dataset(
+    folder: Path,
+    num_clips: int,
+    seed: int,
+    max_frames: int,
+    val: float,
+    test: float,
+    heldout: float,
+) -> Path:
+    """Write a synthetic dataset of short clips (20 to ``max_frames`` frames) and return it."""
+    from both2hands.motion.synthetic import SynthConfig, write_dataset
+
+    config = SynthConfig(
+        min_frames=20,
+        max_frames=max_frames,
+        val_fraction=val,
+        test_fraction=test,
+        heldout_fraction=heldout,
+    )
+    write_dataset(folder, num_clips=num_clips, seed=seed, config=config)
+    return folder
+
+
+@pytest.fixture(scope="session")
+def tiny_dataset_writer() -> Callable[..., Path]:
+    """Return ``write_tiny_dataset`` (a fixture: test modules cannot import a conftest)."""
+    return write_tiny_dataset
+
+
 def _assert_refused(code: int, stderr: str, *names: str) -> str:
     """Check a refused command: exit 2, one stderr line naming each of ``names``; return it."""
     lines = stderr.splitlines()

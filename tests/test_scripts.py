@@ -16,7 +16,6 @@ from PIL import Image
 
 from both2hands.evaluation import HandMotionEvaluator
 from both2hands.motion import load_motion
-from both2hands.motion.synthetic import SynthConfig, write_dataset
 
 NUMBER = r"[-+]?(?:\d+(?:\.\d*)?(?:e[-+]?\d+)?|\bnan\b|\binf\b)"
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -28,14 +27,10 @@ def _numbers(line: str) -> list[float]:
 
 
 @pytest.fixture(scope="module")
-def tiny_synthetic(tmp_path_factory) -> Path:
+def tiny_synthetic(tmp_path_factory, tiny_dataset_writer) -> Path:
     """Return a synthetic dataset of 60 short clips, 36 of them in the test split."""
     folder = tmp_path_factory.mktemp("scripts_data") / "synthetic"
-    config = SynthConfig(
-        min_frames=20, max_frames=40, val_fraction=0.05, test_fraction=0.6, heldout_fraction=0.05
-    )
-    write_dataset(folder, num_clips=60, seed=1, config=config)
-    return folder
+    return tiny_dataset_writer(folder, 60, seed=1, max_frames=40, val=0.05, test=0.6, heldout=0.05)
 
 
 def test_bench_bilateral_prints_both_batches_and_the_summary_line(load_script, capsys) -> None:

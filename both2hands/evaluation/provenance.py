@@ -10,15 +10,9 @@ import hashlib
 from pathlib import Path
 from typing import Any
 
+from both2hands.files import sha256_of
+
 __all__ = ["folder_digest", "provenance"]
-
-
-def _file_digest(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as stream:
-        for block in iter(lambda: stream.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
 
 
 def folder_digest(path: str | Path) -> str:
@@ -26,13 +20,13 @@ def folder_digest(path: str | Path) -> str:
     in sorted order, hidden files left out)."""
     path = Path(path)
     if path.is_file():
-        return _file_digest(path)
+        return sha256_of(path)
     digest = hashlib.sha256()
     for file in sorted(p for p in path.rglob("*") if p.is_file()):
         relative = file.relative_to(path).as_posix()
         if any(part.startswith(".") for part in file.relative_to(path).parts):
             continue
-        digest.update(relative.encode() + b"\0" + _file_digest(file).encode() + b"\0")
+        digest.update(relative.encode() + b"\0" + sha256_of(file).encode() + b"\0")
     return digest.hexdigest()
 
 

@@ -19,21 +19,16 @@ from both2hands.evaluation.networks import (
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import BlenderConfig, CrossAttentionBlender, DenoiserConfig, HandDenoiser
 from both2hands.motion import load_clips
-from both2hands.motion.synthetic import SynthConfig, write_dataset
 
 TINY = dict(latent_dim=16, num_layers=1, num_heads=2, ff_dim=16)
 TINY_TEXT = {"name": "tiny-clip"}  # 16-d random stub: nothing to download, fast
 
 
 @pytest.fixture(scope="session")
-def tiny_dataset(tmp_path_factory) -> Path:
+def tiny_dataset(tmp_path_factory, tiny_dataset_writer) -> Path:
     """Return a synthetic dataset of 100 short clips with 40 test clips (seed 3)."""
     folder = tmp_path_factory.mktemp("data") / "synthetic"
-    config = SynthConfig(
-        min_frames=20, max_frames=50, val_fraction=0.1, test_fraction=0.4, heldout_fraction=0.1
-    )
-    write_dataset(folder, num_clips=100, seed=3, config=config)
-    return folder
+    return tiny_dataset_writer(folder, 100, seed=3, max_frames=50, val=0.1, test=0.4, heldout=0.1)
 
 
 @pytest.fixture(scope="session")
