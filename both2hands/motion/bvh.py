@@ -158,7 +158,24 @@ class _Joint:
     channels: tuple[str, ...]
 
 
-class _HierarchyReader:
+class TokenReader:
+    """What the BVH parsers share: reading an expected keyword or a number from the token stream
+    (a parser gives ``_next(what)`` and ``_fail(message)``)."""
+
+    def _expect(self, expected: str) -> None:
+        token = self._next(repr(expected))
+        if token != expected:
+            self._fail(f"expected {expected!r}, found {token!r}")
+
+    def _number(self) -> float:
+        token = self._next("a number")
+        try:
+            return float(token)
+        except ValueError:
+            self._fail(f"expected a number, found {token!r}")
+
+
+class _HierarchyReader(TokenReader):
     """Reads the HIERARCHY section token by token, keeping line numbers for error messages."""
 
     def __init__(self, source: str, lines: list[str]) -> None:
@@ -235,18 +252,6 @@ class _HierarchyReader:
             )
         self.position += 1
         return self.tokens[self.position - 1][0]
-
-    def _expect(self, expected: str) -> None:
-        token = self._next(repr(expected))
-        if token != expected:
-            self._fail(f"expected {expected!r}, found {token!r}")
-
-    def _number(self) -> float:
-        token = self._next("a number")
-        try:
-            return float(token)
-        except ValueError:
-            self._fail(f"expected a number, found {token!r}")
 
     def _count(self) -> int:
         token = self._next("a channel count")

@@ -31,6 +31,7 @@ import torch
 
 from both2hands.files import atomic_write
 from both2hands.geometry import forward_kinematics
+from both2hands.motion.bvh import TokenReader
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
 from both2hands.motion.limits import (
     MAX_BVH_BYTES,
@@ -256,7 +257,7 @@ def read_rig_bvh(path: str | Path) -> RigBvh:
     )
 
 
-class _Reader:
+class _Reader(TokenReader):
     """Reads the HIERARCHY and the MOTION header token by token, keeping line numbers."""
 
     def __init__(self, source: str, lines: list[str]) -> None:
@@ -364,18 +365,6 @@ class _Reader:
             )
         self.position += 1
         return self.tokens[self.position - 1][0]
-
-    def _expect(self, expected: str) -> None:
-        token = self._next(repr(expected))
-        if token != expected:
-            self._fail(f"expected {expected!r}, found {token!r}")
-
-    def _number(self) -> float:
-        token = self._next("a number")
-        try:
-            return float(token)
-        except ValueError:
-            self._fail(f"expected a number, found {token!r}")
 
     def _fail(self, message: str) -> NoReturn:
         raise MotionFormatError(f"{self.source}: line {self._line() + 1}: {message}.")
