@@ -143,9 +143,19 @@ class Stage1Config:
     truth's, as MDM's geometric losses (0: none)."""
     acceleration_loss: float = 0.0
     """Weight of the same on second differences (0: none)."""
+    temporal_signal_power: float = 0.0
+    """Each sample's velocity and acceleration terms are weighted by ``ᾱ_t ** power``, the
+    signal fraction of its noised input raised to this power: 0 weights every timestep alike;
+    larger values keep the terms to the low-noise steps, where the motion is already decided, and
+    away from the noisy ones, where an L1 penalty on differences favours a still hand."""
 
     def __post_init__(self) -> None:
         _check_temporal("stage1", self.velocity_loss, self.acceleration_loss)
+        if self.temporal_signal_power < 0:
+            raise ValueError(
+                "stage1.temporal_signal_power must be non-negative, got "
+                f"{self.temporal_signal_power}."
+            )
         if self.steps < 0:
             raise ValueError(f"stage1.steps must be non-negative, got {self.steps}.")
         if self.summary_loss < 0:

@@ -32,28 +32,42 @@ __all__ = [
 
 
 def masked_l1(
-    prediction: torch.Tensor, target: torch.Tensor, padding: torch.Tensor
+    prediction: torch.Tensor,
+    target: torch.Tensor,
+    padding: torch.Tensor,
+    sample_weight: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Return the mean absolute error over real frames; ``padding`` ``(batch, frames)`` is True at padding."""
+    """Return the mean absolute error over real frames; ``padding`` ``(batch, frames)`` is True at padding.
+
+    With ``sample_weight`` ``(batch,)`` each sample's errors are scaled by its weight before the
+    mean (which still divides by the number of real entries).
+    """
     valid = (~padding).to(prediction.dtype)[:, :, None, None]
     error = (prediction - target).abs() * valid
+    if sample_weight is not None:
+        error = error * sample_weight.to(error.dtype)[:, None, None, None]
     return error.sum() / (valid.sum() * prediction.shape[2] * prediction.shape[3]).clamp_min(1.0)
 
 
 def masked_difference_l1(
-    prediction: torch.Tensor, target: torch.Tensor, padding: torch.Tensor, order: int
+    prediction: torch.Tensor,
+    target: torch.Tensor,
+    padding: torch.Tensor,
+    order: int,
+    sample_weight: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Return the mean absolute error of ``order``-th differences over the frame axis.
 
     ``prediction`` and ``target`` are ``(batch, frames, joints, 9)``; a difference counts only
-    where all the frames it spans are real (``padding`` ``(batch, frames)`` True at padding).
+    where all the frames it spans are real (``padding`` ``(batch, frames)`` True at padding);
+    ``sample_weight`` as in ``masked_l1``.
     """
     real = ~padding
     for _ in range(order):
         prediction = prediction[:, 1:] - prediction[:, :-1]
         target = target[:, 1:] - target[:, :-1]
         real = real[:, 1:] & real[:, :-1]
-    return masked_l1(prediction, target, ~real)
+    return masked_l1(prediction, target, ~real, sample_weight)
 
 
 def temporal_l1(
@@ -62,11 +76,13 @@ def temporal_l1(
     padding: torch.Tensor,
     velocity: float,
     acceleration: float,
+    sample_weight: torch.Tensor | None = None,
 ) -> torch.Tensor | None:
     """Return ``velocity`` × the first-difference L1 + ``acceleration`` × the second-difference
-    L1 of ``prediction`` against ``target``, or None when both weights are 0."""
+    L1 of ``prediction`` against ``target``, or None when both weights are 0; ``sample_weight``
+    as in ``masked_l1``."""
     terms = [
-        weight * masked_difference_l1(prediction, target, padding, order)
+        weight * masked_difference_l1(prediction, target, padding, order, sample_weight)
         for order, weight in ((1, velocity), (2, acceleration))
         if weight
     ]
@@ -147,6 +163,7 @@ class Stage1Objective(nn.Module):
         summary_loss: float = 0.0,
         velocity_loss: float = 0.0,
         acceleration_loss: float = 0.0,
+        temporal_signal_power: float = 0.0,
     ) -> None:
         super().__init__()
         if summary_loss and not text_denoiser.config.summary_head:
@@ -156,6 +173,14 @@ class Stage1Objective(nn.Module):
         self.diffusion = diffusion
         self.summary_loss = summary_loss
         self.temporal = (velocity_loss, acceleration_loss)
+        self.temporal_signal_power = temporal_signal_power
+
+    def _temporal_weight(self, timesteps: torch.Tensor) -> torch.Tensor | None:
+        """Return ``ᾱ_t ** temporal_signal_power`` per sample, or None for uniform weights."""
+        if not self.temporal_signal_power:
+            return None
+        alpha_bar = self.diffusion.alphas_cumprod().to(timesteps.device)[timesteps]
+        return alpha_bar**self.temporal_signal_power
 
     def forward(
         self, batch: FeatureBatch, text: torch.Tensor, draw: NoiseDraw
@@ -168,10 +193,10 @@ class Stage1Objective(nn.Module):
         loss_text = masked_l1(hands_local, batch.hands_local, batch.padding)
         losses = {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
         temporal = [
-            temporal_l1(hands, target, batch.padding, *self.temporal)
-            for hands, target in (
-                (hands_body, batch.hands_global),
-                (hands_local, batch.hands_local),
+            temporal_l1(hands, target, batch.padding, *self.temporal, self._temporal_weight(t))
+            for hands, target, t in (
+                (hands_body, batch.hands_global, draw.timesteps_body),
+                (hands_local, batch.hands_local, draw.timesteps_text),
             )
         ]
         if temporal[0] is not None:

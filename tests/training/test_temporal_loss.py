@@ -43,3 +43,38 @@ def test_weights_and_validation():
         Stage1Config(velocity_loss=-1.0)
     with pytest.raises(ValueError, match="use them with blend_loss.mode: ground_truth"):
         BlendLossConfig(mode="paper", velocity_loss=1.0)
+
+
+def test_sample_weights_scale_each_sequence():
+    # Two sequences: a zigzag (|first differences| = 1) and a still one matching its target.
+    batch = torch.cat([_ramp([0.0, 1.0, 0.0, 1.0, 0.0]), _ramp([3.0] * 5)])
+    target = torch.zeros_like(batch)
+    none = torch.zeros(2, 5, dtype=torch.bool)
+    # 4 differences per sequence, 8 in all; only the zigzag's 4 cost 1 each.
+    assert masked_difference_l1(batch, target, none, 1).item() == pytest.approx(0.5)
+    weighted = masked_difference_l1(batch, target, none, 1, torch.tensor([0.25, 1.0]))
+    assert weighted.item() == pytest.approx(0.25 * 0.5)
+
+
+def test_signal_power_weights_by_the_noise_level():
+    from both2hands.diffusion import MotionDiffusion
+    from both2hands.models import HandDenoiser
+    from both2hands.models.denoiser import DenoiserConfig
+    from both2hands.training.objectives import Stage1Objective
+
+    diffusion = MotionDiffusion()
+    tiny = DenoiserConfig(latent_dim=8, num_layers=1, num_heads=2, ff_dim=8)
+    denoiser = HandDenoiser(tiny)
+    objective = Stage1Objective(
+        denoiser, denoiser, diffusion, velocity_loss=1.0, temporal_signal_power=2.0
+    )
+    timesteps = torch.tensor([0, 500, 999])
+    alpha_bar = diffusion.alphas_cumprod()[timesteps]
+    weight = objective._temporal_weight(timesteps)
+    assert torch.allclose(weight, alpha_bar**2)
+    # The noisiest step hardly counts; the cleanest counts almost fully.
+    assert weight[2] < 1e-4 < 0.99 < weight[0]
+    uniform = Stage1Objective(denoiser, denoiser, diffusion, velocity_loss=1.0)
+    assert uniform._temporal_weight(timesteps) is None
+    with pytest.raises(ValueError, match="stage1.temporal_signal_power"):
+        Stage1Config(temporal_signal_power=-1.0)
