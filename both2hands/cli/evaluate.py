@@ -88,8 +88,19 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--mm-replications",
         type=int,
         default=None,
-        help="replications that also measure MultiModality, 100 conditions x 30 samples each "
-        "(default 5; 0 skips it)",
+        help="replications that also measure MultiModality (default 5; 0 skips it)",
+    )
+    evaluate.add_argument(
+        "--mm-conditions",
+        type=int,
+        default=None,
+        help="MultiModality's conditions per replication (default 100, the paper's)",
+    )
+    evaluate.add_argument(
+        "--mm-samples",
+        type=int,
+        default=None,
+        help="MultiModality's samples per condition (default 30, the paper's; at least 2)",
     )
     evaluate.add_argument(
         "--no-wrong-text",
@@ -169,6 +180,8 @@ def _check_numbers(args: argparse.Namespace) -> None:
     check_count(args.num_steps, "--num-steps")
     check_count(args.replications, "--replications")
     check_count(args.mm_replications, "--mm-replications", low=0)
+    check_count(args.mm_conditions, "--mm-conditions")
+    check_count(args.mm_samples, "--mm-samples", low=2)
 
 
 def run(args: argparse.Namespace) -> None:
@@ -197,7 +210,15 @@ def run(args: argparse.Namespace) -> None:
         guidance=args.guidance,
         precision=args.precision,
         wrong_text=not args.no_wrong_text,
-        **({} if args.mm_replications is None else {"mm_replications": args.mm_replications}),
+        **{
+            key: value
+            for key, value in (
+                ("mm_replications", args.mm_replications),
+                ("mm_conditions", args.mm_conditions),
+                ("mm_samples", args.mm_samples),
+            )
+            if value is not None
+        },
     )
     run_protocol(
         args.checkpoint,

@@ -163,3 +163,26 @@ def test_cli_passes_the_number_of_sampler_steps(
     assert "--mm-replications must be at least 0" in error and error.count("\n") == 1
     with pytest.raises(ValueError, match="mm_samples >= 2"):
         ProtocolConfig(mm_samples=1)
+
+
+def test_cli_sets_the_size_of_multimodality(
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, capsys
+) -> None:
+    out = tmp_path / "results.json"
+    main(
+        [
+            "evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
+            "--evaluator", str(tiny_evaluator), "--num-steps", "2", "--max-clips", "32",
+            "--replications", "1", "--mm-replications", "1", "--mm-conditions", "3",
+            "--mm-samples", "2", "--no-wrong-text", "--out", str(out),
+        ]
+    )  # fmt: skip
+    document = json.loads(out.read_text())
+    assert (document["config"]["mm_conditions"], document["config"]["mm_samples"]) == (3, 2)
+    assert document["rows"]["both2hands"]["multimodality"]["mean"] is not None
+    bad = ["evaluate", "--checkpoint", str(tiny_model), "--data", str(tiny_dataset)]
+    assert main([*bad, "--mm-samples", "1"]) == 2
+    error = capsys.readouterr().err
+    assert "--mm-samples must be at least 2" in error and error.count("\n") == 1
+    assert main([*bad, "--mm-conditions", "0"]) == 2
+    assert "--mm-conditions must be at least 1" in capsys.readouterr().err
