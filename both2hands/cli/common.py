@@ -71,3 +71,45 @@ def write_json(path: Path, content: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with atomic_write(path) as file:
         file.write((json.dumps(content, indent=2) + "\n").encode())
+
+
+def add_smplh_model(parser: argparse.ArgumentParser) -> None:
+    """Add ``--smplh-model`` and ``--gender``: the SMPL-H body mesh of a ``--gltf`` output."""
+    parser.add_argument(
+        "--smplh-model",
+        type=Path,
+        default=None,
+        help="your AMASS-style SMPL-H model.npz (or a folder of SMPLH_{GENDER}.npz): the --gltf "
+        "file then holds the skinned body mesh and that model's skeleton, shaped by the "
+        "motion's betas (docs/formats.md)",
+    )
+    parser.add_argument(
+        "--gender",
+        choices=("neutral", "male", "female"),
+        default=None,
+        help="which model of a --smplh-model folder (default neutral)",
+    )
+
+
+def check_smplh_model(args: argparse.Namespace) -> None:
+    """Refuse ``--smplh-model`` without ``--gltf`` and ``--gender`` without ``--smplh-model``."""
+    if args.smplh_model is not None and args.gltf is None:
+        raise CommandError(
+            f"--smplh-model {args.smplh_model} gives the body mesh of a glTF output; add "
+            "--gltf FILE.glb."
+        )
+    if args.gender is not None and args.smplh_model is None:
+        raise CommandError("--gender picks the model of --smplh-model; add --smplh-model.")
+
+
+def smplh_mesh(args: argparse.Namespace, betas):
+    """Return the ``SmplhMesh`` of ``--smplh-model`` for ``betas`` (a motion's, or ``None`` for
+    the model's mean shape), or ``None`` without the option."""
+    if args.smplh_model is None:
+        return None
+    from both2hands.motion.gltf_mesh import SmplhMesh
+
+    try:
+        return SmplhMesh.from_file(args.smplh_model, args.gender or "neutral", betas)
+    except (FileNotFoundError, ValueError) as error:
+        raise CommandError(f"--smplh-model: {error}") from None

@@ -12,7 +12,10 @@ from both2hands.cli.common import (
     CommandError,
     add_checkpoint,
     add_precision,
+    add_smplh_model,
+    check_smplh_model,
     resolve_device,
+    smplh_mesh,
 )
 from both2hands.cli.outputs import check_output_paths
 
@@ -92,12 +95,19 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="also write the first sample as glTF (.glb or .gltf): the 52-joint skeleton, "
         "skinned, with its animation (docs/formats.md)",
     )
+    add_smplh_model(generate)
     generate.add_argument(
         "--rig-map",
         type=Path,
         default=None,
         help="YAML rig map (rig joint: SMPL-H joint) for a --body .bvh whose joint names the "
         "shipped maps do not know (docs/formats.md)",
+    )
+    generate.add_argument(
+        "--add-fingers",
+        action="store_true",
+        help="for a --body .bvh rig without finger joints and a .bvh --out: write the rig back "
+        "with SMPL-H finger joints added under its hands, playing the generated fingers",
     )
     generate.add_argument(
         "--hand-mean",
@@ -187,6 +197,10 @@ def check_args(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> int | None:
     if generate_batch.is_batch(args):  # --body DIR_OR_GLOB: a whole dataset
+        single_file = ("--smplh-model", "--gender", "--add-fingers")
+        for flag in single_file:
+            if getattr(args, flag.removeprefix("--").replace("-", "_")):
+                raise CommandError(f"{flag} is for one body file, not a folder or glob --body.")
         return generate_batch.run(args)
     import time
 
@@ -209,6 +223,7 @@ def run(args: argparse.Namespace) -> int | None:
                 f"body {body.source}: {body.num_frames} frames at {body.fps:g} fps, "
                 f"{body.up_axis.upper()}-up ({how})"
             )
+    body_model = smplh_mesh(args, None if body is None else body.betas)
     pipe = Both2HandsPipeline.from_pretrained(
         args.checkpoint,
         device=resolve_device(args.device),
@@ -240,7 +255,9 @@ def run(args: argparse.Namespace) -> int | None:
             f"text encoder takes at most {error.limit}: shorten it."
         ) from None
     clock = time.perf_counter()
-    written = result.save(args.out, _output_writer(args), also=_extra_writers(args, result, pipe))
+    written = result.save(
+        args.out, _output_writer(args), also=_extra_writers(args, result, pipe, body_model)
+    )
     write_seconds = time.perf_counter() - clock
     for path in written:
         print(f"wrote {path}")
@@ -266,16 +283,16 @@ def _check_outputs(args: argparse.Namespace) -> None:
             "give --body take.bvh, or write .npz and add --bvh for the SMPL-H skeleton."
         )
     check_output_paths(_output_paths(args))
+    if args.add_fingers and args.out.suffix != ".bvh":
+        raise CommandError(
+            "--add-fingers writes the --body BVH rig back with finger joints added; give "
+            "--body take.bvh and --out take_with_fingers.bvh."
+        )
     if args.out.suffix == ".bvh":
-        from both2hands.motion.retarget import retarget_bvh
-
-        if not retarget_bvh(args.body, args.rig_map).finger_joints():
-            raise CommandError(
-                f"--out {args.out}: the rig of {args.body} has no finger joints to write hands "
-                "onto; write an .npz instead, or map its fingers in a rig map (--rig-map)."
-            )
+        _check_rig_fingers(args)
     if args.gltf is not None and args.gltf.suffix not in (".glb", ".gltf"):
         raise CommandError(f"--gltf {args.gltf}: use a name ending in .glb or .gltf.")
+    check_smplh_model(args)
     if args.rig_map is not None and not body_is_bvh:
         raise CommandError("--rig-map maps the joints of a --body .bvh; the body is not one.")
     if args.body is not None and Path(args.body).suffix.lower() == ".npz":
@@ -283,6 +300,25 @@ def _check_outputs(args: argparse.Namespace) -> None:
 
         if Path(args.body).is_file():
             check_hand_mean(args.body, args.hand_mean)
+
+
+def _check_rig_fingers(args: argparse.Namespace) -> None:
+    """Refuse a .bvh output of a rig without finger joints unless ``--add-fingers`` adds them,
+    and ``--add-fingers`` for a rig that has them."""
+    from both2hands.motion.retarget import retarget_bvh
+
+    has_fingers = bool(retarget_bvh(args.body, args.rig_map).finger_joints())
+    if not has_fingers and not args.add_fingers:
+        raise CommandError(
+            f"--out {args.out}: the rig of {args.body} has no finger joints to write hands "
+            "onto; add --add-fingers to write it back with SMPL-H finger joints added, write an "
+            ".npz instead, or map its fingers in a rig map (--rig-map)."
+        )
+    if has_fingers and args.add_fingers:
+        raise CommandError(
+            f"--add-fingers: the rig of {args.body} already has finger joints; the hands are "
+            "written onto them without it."
+        )
 
 
 def _output_paths(args: argparse.Namespace) -> list[tuple[str, Path]]:
@@ -303,10 +339,14 @@ def _print_rig_report(args: argparse.Namespace) -> None:
         print(line)
 
 
-def _extra_writers(args: argparse.Namespace, result, pipe) -> dict[Path, Callable[[Path], object]]:
+def _extra_writers(
+    args: argparse.Namespace, result, pipe, body_model
+) -> dict[Path, Callable[[Path], object]]:
     """Return the writers of ``--bvh``, ``--gltf`` and ``--render`` (the first sample), by path;
-    they are written with the samples, all or nothing (``GenerationResult.save``)."""
-    first, skeleton = result.motions[0], pipe.model.skeleton
+    they are written with the samples, all or nothing (``GenerationResult.save``). With
+    ``--smplh-model`` (``body_model``) the glTF holds its mesh and the glTF and BVH its skeleton."""
+    first = result.motions[0]
+    skeleton = pipe.model.skeleton if body_model is None else body_model.skeleton
     writers: dict[Path, Callable[[Path], object]] = {}
     if args.bvh is not None:
         from both2hands.motion import save_bvh
@@ -315,13 +355,15 @@ def _extra_writers(args: argparse.Namespace, result, pipe) -> dict[Path, Callabl
     if args.gltf is not None:
         from both2hands.motion.gltf import save_gltf
 
-        writers[args.gltf] = lambda path: save_gltf(path, first, skeleton)
+        writers[args.gltf] = lambda path: save_gltf(
+            path, first, None if body_model else skeleton, body_model=body_model
+        )
     if args.render is not None:
         from both2hands.render import render_motion
 
         title = args.text or "body-conditioned hands"
         writers[args.render] = lambda path: render_motion(
-            first, path, skeleton=skeleton, title=title
+            first, path, skeleton=pipe.model.skeleton, title=title
         )
     return writers
 
@@ -330,6 +372,12 @@ def _output_writer(args: argparse.Namespace):
     """Return the writer of one ``--out`` file: the body file's own format (BVH, SMPL-X) or AMASS."""
     from functools import partial
 
+    if args.add_fingers:
+        from both2hands.motion.retarget import write_bvh_hands
+
+        return lambda path, motion: write_bvh_hands(
+            args.body, motion, path, args.rig_map, add_fingers=True
+        )
     from both2hands.motion.io import save_like_source
 
     return partial(

@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from both2hands.cli.common import CommandError
+from both2hands.cli.common import CommandError, add_smplh_model, check_smplh_model, smplh_mesh
 from both2hands.cli.outputs import check_output_paths
 
 
@@ -28,6 +28,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         help="write the motion as glTF (.glb or .gltf): the skinned 52-joint skeleton and its "
         "animation, for Blender, Unity or three.js (docs/formats.md)",
     )
+    add_smplh_model(render)
     render.add_argument(
         "--fps", type=float, default=None, help="playback frame rate (default: the motion's)"
     )
@@ -42,6 +43,7 @@ def run(args: argparse.Namespace) -> None:
         raise CommandError("give --out PREVIEW (.gif, .mp4, .png), --gltf FILE.glb, or both.")
     if args.gltf is not None and args.gltf.suffix not in (".glb", ".gltf"):
         raise CommandError(f"--gltf {args.gltf}: use a name ending in .glb or .gltf.")
+    check_smplh_model(args)
     outputs = [(flag, path) for flag, path in (("--out", args.out), ("--gltf", args.gltf)) if path]
     check_output_paths(outputs)
     from both2hands.files import staged_writes
@@ -49,6 +51,7 @@ def run(args: argparse.Namespace) -> None:
     from both2hands.motion.demo import demo_motion
 
     motion = demo_motion() if args.motion == "demo" else load_motion(args.motion)
+    body_model = smplh_mesh(args, motion.betas)
     with staged_writes([path for _, path in outputs]) as temporaries:
         for (flag, _), temporary in zip(outputs, temporaries, strict=True):
             if flag == "--out":
@@ -58,6 +61,7 @@ def run(args: argparse.Namespace) -> None:
             else:
                 from both2hands.motion.gltf import save_gltf
 
-                save_gltf(temporary, motion)
+                mesh = {} if body_model is None else {"body_model": body_model}
+                save_gltf(temporary, motion, **mesh)
     for _, path in outputs:
         print(f"wrote {path}")

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import re
 import warnings
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import NoReturn
@@ -42,12 +43,15 @@ from both2hands.motion.limits import (
     check_length,
 )
 
-__all__ = ["RigBvh", "RigJoint", "read_rig_bvh"]
+__all__ = ["AddedJoint", "RigBvh", "RigJoint", "read_rig_bvh"]
 
 _AXES = "XYZ"
 _CHANNEL_NAMES = {f"{axis}{kind}".lower(): f"{axis}{kind}" for axis in _AXES for kind in ("position", "rotation")}  # fmt: skip
 _TOKEN = re.compile(r"\S+")
 _DIGITS = 6
+# Added joints' OFFSETs get more digits: in a rig in metres their rest directions, which the
+# wrists' rest alignment is fitted to when the file is read back, stay as computed.
+_OFFSET_DIGITS = 8
 
 
 @dataclass(frozen=True)
@@ -74,6 +78,25 @@ class RigJoint:
     def rotation_order(self) -> str:
         """Return the axes of the rotation channels in file order, e.g. ``"ZXY"``."""
         return "".join(channel[0] for channel in self.channels if channel.endswith("rotation"))
+
+
+@dataclass(frozen=True)
+class AddedJoint:
+    """A joint to add to a BVH hierarchy (``RigBvh.with_joints``).
+
+    Attributes:
+        name: the new joint's name, unique in the file.
+        parent: the name of its parent: a joint of the file or an added joint listed before it.
+        offset: ``(3,)`` OFFSET from the parent, in the file's units.
+        channels: its channel names, e.g. ``("Zrotation", "Xrotation", "Yrotation")``.
+        end_site: ``(3,)`` the OFFSET of an End Site under it, or ``None`` for none.
+    """
+
+    name: str
+    parent: str
+    offset: np.ndarray
+    channels: tuple[str, ...]
+    end_site: np.ndarray | None = None
 
 
 @dataclass(frozen=True)
@@ -189,6 +212,59 @@ class RigBvh:
             lines[line_index] = _replace_tokens(lines[line_index], replacements)
         return "".join(lines)
 
+    def with_joints(self, added: Sequence[AddedJoint]) -> RigBvh:
+        """Return this file with the ``added`` joints in its hierarchy, their channels 0 in every frame.
+
+        Every character of the file stays as it was: each added subtree is written as new lines
+        before the closing brace of its parent's block (after the parent's own children, in the
+        parent's indentation and line ends), and its channel values are inserted into each frame
+        line at the columns that order gives them (after the parent's subtree).
+        """
+        known = set(self.names)
+        for joint in added:
+            if joint.name in known:
+                raise MotionFormatError(
+                    f"{self.source}: cannot add joint {joint.name!r}: the name is taken."
+                )
+            if joint.parent not in known:
+                raise ValueError(
+                    f"{self.source}: the parent {joint.parent!r} of added joint {joint.name!r} is "
+                    "neither a joint of the file nor an added joint listed before it."
+                )
+            known.add(joint.name)
+        index = {name: k for k, name in enumerate(self.names)}
+        tops = [joint for joint in added if joint.parent in index]
+        lines = list(self.lines)
+        hierarchy_edits: dict[int, list[tuple[int, list[str]]]] = {}
+        value_edits: list[tuple[int, int, int, int]] = []  # column, brace line, offset, count
+        for top in tops:
+            parent = index[top.parent]
+            line, at = _closing_brace(self.source, lines, self.joints[parent])
+            indent = _indentation(lines, self.joints[parent])
+            hierarchy_edits.setdefault(line, []).append((at, _joint_block(top, added, indent)))
+            count = sum(len(joint.channels) for joint in _subtree(top, added))
+            value_edits.append((self._subtree_end(parent), line, at, count))
+        for line, edits in hierarchy_edits.items():
+            lines[line] = _insert_blocks(lines[line], edits)
+        # At a shared column the values go in the order their blocks have in the file (stable).
+        value_edits.sort(key=lambda edit: edit[:3])
+        columns = [(column, count) for column, _, _, count in value_edits]
+        for line in self.frame_lines:
+            lines[line] = _insert_values(lines[line], columns)
+        return _parse(self.source, lines)
+
+    def _subtree_end(self, joint: int) -> int:
+        """Return the frame column after the channels of ``joint`` and its descendants."""
+        last = joint
+        for index in range(joint + 1, len(self.joints)):
+            ancestor = self.joints[index].parent
+            while ancestor > joint:
+                ancestor = self.joints[ancestor].parent
+            if ancestor != joint:
+                break
+            last = index
+        return self.joints[last].column + len(self.joints[last].channels)
+
     def write_rotations(self, path: str | Path, rotations: dict[int, np.ndarray]) -> None:
         """Write ``text_with_rotations(rotations)`` to ``path``, atomically."""
         text = self.text_with_rotations(rotations)
@@ -217,6 +293,96 @@ def _replace_tokens(line: str, replacements: dict[int, float]) -> str:
     return "".join(pieces) + line[end:]
 
 
+def _subtree(top: AddedJoint, added: Sequence[AddedJoint]) -> list[AddedJoint]:
+    """Return ``top`` and its added descendants, depth-first in the order they are listed."""
+    children = [joint for joint in added if joint.parent == top.name]
+    return [top] + [joint for child in children for joint in _subtree(child, added)]
+
+
+def _joint_block(
+    joint: AddedJoint, added: Sequence[AddedJoint], indent: tuple[str, str]
+) -> list[str]:
+    """Return the lines (no line ends) of ``joint``'s block, ``indent`` = (its own, one level)."""
+    outer, step = indent
+    inner = outer + step
+
+    def numbers(vector: np.ndarray) -> str:
+        return " ".join(f"{value:.{_OFFSET_DIGITS}f}" for value in vector)
+
+    lines = [f"{outer}JOINT {joint.name}", f"{outer}{{", f"{inner}OFFSET {numbers(joint.offset)}"]
+    lines.append(f"{inner}CHANNELS {len(joint.channels)} {' '.join(joint.channels)}")
+    for child in (other for other in added if other.parent == joint.name):
+        lines += _joint_block(child, added, (inner, step))
+    if joint.end_site is not None:
+        end_site = f"{inner}{step}OFFSET {numbers(joint.end_site)}"
+        lines += [f"{inner}End Site", f"{inner}{{", end_site, f"{inner}}}"]
+    return [*lines, f"{outer}}}"]
+
+
+def _closing_brace(source: str, lines: list[str], joint: RigJoint) -> tuple[int, int]:
+    """Return the line index and character offset of the ``}`` that closes ``joint``'s block."""
+    depth, named = 0, False
+    for number in range(joint.line - 1, len(lines)):
+        for match in _TOKEN.finditer(lines[number]):
+            token = match.group()
+            if not named:
+                named = token == joint.name
+            elif token == "{":
+                depth += 1
+            elif token == "}":
+                depth -= 1
+                if depth == 0:
+                    return number, match.start()
+    raise MotionFormatError(f"{source}: line {joint.line}: no '}}' closes joint {joint.name!r}.")
+
+
+def _indentation(lines: list[str], joint: RigJoint) -> tuple[str, str]:
+    """Return the indentation of ``joint``'s children and one level of the file's indentation."""
+    line = lines[joint.line - 1]
+    own = line[: len(line) - len(line.lstrip())]
+    offset_line = next(
+        (text for text in lines[joint.line - 1 :] if text.split()[:1] == ["OFFSET"]), ""
+    )
+    inner = offset_line[: len(offset_line) - len(offset_line.lstrip())]
+    step = inner[len(own) :] if inner.startswith(own) and len(inner) > len(own) else "\t"
+    return own + step, step
+
+
+def _line_end(line: str) -> str:
+    return line[len(line.rstrip("\r\n")) :] or "\n"
+
+
+def _insert_blocks(line: str, edits: list[tuple[int, list[str]]]) -> str:
+    """Return ``line`` with each edit's block lines put before the brace at the edit's offset."""
+    newline = _line_end(line)
+    pieces, end = [], 0
+    for at, block in sorted(edits, key=lambda edit: edit[0]):
+        text = "".join(part + newline for part in block)
+        if line[:at].strip():  # text before the brace on its line: break the line there
+            text = newline + text
+        else:  # the brace starts its line: the block goes before the line's indentation
+            at = 0
+        pieces += [line[end:at], text]
+        end = at
+    return "".join(pieces) + line[end:]
+
+
+def _insert_values(line: str, edits: list[tuple[int, int]]) -> str:
+    """Return a frame ``line`` with ``count`` zeros inserted before token ``column`` of each edit."""
+    tokens = list(_TOKEN.finditer(line))
+    separator = line[tokens[0].end() : tokens[1].start()] if len(tokens) > 1 else " "
+    pieces, end = [], 0
+    for column, count in edits:
+        values = separator.join([f"{0.0:.{_DIGITS}f}"] * count)
+        if column == 0:
+            at, text = tokens[0].start(), values + separator
+        else:
+            at, text = tokens[column - 1].end(), separator + values
+        pieces += [line[end:at], text]
+        end = at
+    return "".join(pieces) + line[end:]
+
+
 def read_rig_bvh(path: str | Path) -> RigBvh:
     """Return the parsed BVH file at ``path`` (any rig; see this module's docstring).
 
@@ -229,26 +395,30 @@ def read_rig_bvh(path: str | Path) -> RigBvh:
         raise MotionFileNotFoundError(f"{path}: no such file (expected a .bvh).")
     check_file_size(path, MAX_BVH_BYTES, "a BVH file")
     text = path.read_bytes().decode("utf-8", errors="surrogateescape")
-    lines = text.splitlines(keepends=True)
+    return _parse(str(path), text.splitlines(keepends=True))
+
+
+def _parse(source: str, lines: list[str]) -> RigBvh:
+    """Return the parsed BVH of ``lines`` (line ends kept); ``source`` names it in messages."""
     # Only the hierarchy and the MOTION header are read token by token; the frames line by line.
     header_end = next((n for n, line in enumerate(lines) if "Time:" in line), len(lines) - 1)
-    reader = _Reader(str(path), lines[: header_end + 1])
+    reader = _Reader(source, lines[: header_end + 1])
     joints = reader.hierarchy()
     frames_at, declared, time_at, frame_time = reader.motion_header()
-    check_frame_rate(str(path), 1.0 / frame_time, "the frame rate (1 / Frame Time)")
-    frame_lines, values = _frame_values(str(path), lines, time_at + 1, joints)
-    check_length(str(path), len(frame_lines), 1.0 / frame_time)
+    check_frame_rate(source, 1.0 / frame_time, "the frame rate (1 / Frame Time)")
+    frame_lines, values = _frame_values(source, lines, time_at + 1, joints)
+    check_length(source, len(frame_lines), 1.0 / frame_time)
     if declared != len(frame_lines):
         warnings.warn(
-            f"{path}: line {frames_at + 1}: 'Frames: {declared}' but {len(frame_lines)} frame "
+            f"{source}: line {frames_at + 1}: 'Frames: {declared}' but {len(frame_lines)} frame "
             f"lines follow; using the {len(frame_lines)} lines.",
-            stacklevel=2,
+            stacklevel=3,
         )
         lines[frames_at] = re.sub(
             r"(Frames:\s*)\S+", rf"\g<1>{len(frame_lines)}", lines[frames_at], count=1
         )
     return RigBvh(
-        source=str(path),
+        source=source,
         joints=tuple(joints),
         frame_time=frame_time,
         values=values,

@@ -4,9 +4,11 @@ What the file holds (opens in Blender, three.js, Unity's glTF importers without 
 
 - 52 joint nodes named as ``both2hands.geometry.JOINT_NAMES``, nested as the SMPL-H tree; each
   node's rest translation is the skeleton's offset (the root's is the pelvis' rest position).
-- A skin over those joints (inverse bind matrices of the rest pose) and a small skinned mesh, one
-  thin eight-sided bone from each joint to each child, bound rigidly to the parent joint, so that
-  viewers have something to draw.
+- A skin over those joints (inverse bind matrices of the rest pose) and one skinned mesh: by
+  default a small stick mesh, one thin eight-sided bone from each joint to each child, bound
+  rigidly to the parent joint, so that viewers have something to draw; given a user's SMPL-H
+  model (``body_model``, ``both2hands.motion.gltf_mesh.SmplhMesh``) the body mesh instead, with
+  four skin weights a vertex and the model's own skeleton (no pose-corrective blend shapes).
 - One animation, ``motion``: each joint's local rotation as a quaternion (x, y, z, w), the root's
   translation (pelvis position), keyed at every frame of the input's frame rate, linear.
 - Units metres, Y-up, the body facing +Z, as glTF expects: a Z-up motion (AMASS) is turned first.
@@ -15,6 +17,7 @@ What the file holds (opens in Blender, three.js, Unity's glTF importers without 
 from __future__ import annotations
 
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -23,13 +26,27 @@ from both2hands.files import atomic_write
 from both2hands.geometry import JOINT_NAMES, NUM_JOINTS, PARENTS, Skeleton, matrix_to_quaternion
 from both2hands.motion.motion import Motion
 
+if TYPE_CHECKING:
+    from both2hands.motion.gltf_mesh import SmplhMesh
+
 __all__ = ["save_gltf"]
 
 _BONE_WIDTH = 0.08  # bone half-width as a share of its length
 
 
-def save_gltf(path: str | Path, motion: Motion, skeleton: Skeleton | None = None) -> None:
-    """Write ``motion`` to ``path`` (``.glb`` binary or ``.gltf`` with embedded data), atomically."""
+def save_gltf(
+    path: str | Path,
+    motion: Motion,
+    skeleton: Skeleton | None = None,
+    body_model: SmplhMesh | None = None,
+) -> None:
+    """Write ``motion`` to ``path`` (``.glb`` binary or ``.gltf`` with embedded data), atomically.
+
+    ``skeleton`` gives the rest offsets (default ``Skeleton.default()``). ``body_model`` (an
+    ``SmplhMesh`` of the user's SMPL-H model for one shape) puts that body mesh in the file
+    instead of the stick mesh, skinned with each vertex's four largest weights; the joints are
+    then the model's (``body_model.skeleton``), and a ``skeleton`` given too must be the same.
+    """
     try:
         import pygltflib
     except ImportError as error:
@@ -37,10 +54,15 @@ def save_gltf(path: str | Path, motion: Motion, skeleton: Skeleton | None = None
     path = Path(path)
     if path.suffix.lower() not in (".glb", ".gltf"):
         raise ValueError(f"{path}: a glTF file ends in .glb or .gltf.")
-    skeleton = Skeleton.default() if skeleton is None else skeleton
+    skeleton = _skeleton_of(skeleton, body_model)
     motion = motion.in_up_axis("y", skeleton)
     document = _Document(pygltflib)
     _add_skeleton(document, skeleton)
+    if body_model is None:
+        _add_bone_mesh(document, skeleton)
+    else:
+        _add_body_mesh(document, body_model)
+    _add_scene(document)
     _add_animation(document, motion, skeleton)
     gltf = document.finish()
     if path.suffix.lower() == ".glb":
@@ -52,6 +74,21 @@ def save_gltf(path: str | Path, motion: Motion, skeleton: Skeleton | None = None
         file.write(content)
 
 
+def _skeleton_of(skeleton: Skeleton | None, body_model: SmplhMesh | None) -> Skeleton:
+    """Return the skeleton to write: the body model's, else ``skeleton``, else the built-in one."""
+    if body_model is None:
+        return Skeleton.default() if skeleton is None else skeleton
+    if skeleton is not None and not torch.allclose(
+        skeleton.rest_joints().double(), body_model.skeleton.rest_joints().double(), atol=1e-9
+    ):
+        raise ValueError(
+            f"save_gltf: the skeleton ({skeleton.source}) is not the one of the body model "
+            f"({body_model.source}); the mesh is bound to its own model's joints, so leave "
+            "skeleton out."
+        )
+    return body_model.skeleton
+
+
 class _Document:
     """A glTF document being built: one binary buffer that accessors are appended to."""
 
@@ -61,7 +98,8 @@ class _Document:
         self.blob = bytearray()
 
     def accessor(self, data: np.ndarray, kind: str, target: int | None = None, bounds=False) -> int:
-        """Append ``data`` (float32 or uint16) as one accessor of type ``kind``; return its index."""
+        """Append ``data`` (float32, uint16 or uint32) as one accessor of type ``kind``; return its
+        index."""
         library = self.library
         data = np.ascontiguousarray(data)
         while len(self.blob) % 4:
@@ -71,7 +109,11 @@ class _Document:
         )
         self.blob += data.tobytes()
         self.gltf.bufferViews.append(view)
-        component = library.FLOAT if data.dtype == np.float32 else library.UNSIGNED_SHORT
+        component = {
+            np.dtype(np.float32): library.FLOAT,
+            np.dtype(np.uint16): library.UNSIGNED_SHORT,
+            np.dtype(np.uint32): library.UNSIGNED_INT,
+        }[data.dtype]
         rows = data.reshape(len(data), -1)
         accessor = library.Accessor(
             bufferView=len(self.gltf.bufferViews) - 1,
@@ -91,7 +133,7 @@ class _Document:
 
 
 def _add_skeleton(document: _Document, skeleton: Skeleton) -> None:
-    """Add the joint nodes, the skin, the bone mesh and the scene."""
+    """Add the joint nodes (0–51) and the skin over them."""
     library, gltf = document.library, document.gltf
     offsets = skeleton.offsets.double().numpy()
     rest = skeleton.rest_joints().double().numpy()
@@ -116,13 +158,50 @@ def _add_skeleton(document: _Document, skeleton: Skeleton) -> None:
             inverseBindMatrices=document.accessor(matrices, "MAT4"),
         )
     )
-    positions, indices, bound = _bone_mesh(rest)
+
+
+def _add_bone_mesh(document: _Document, skeleton: Skeleton) -> None:
+    """Add the stick mesh: each bone bound rigidly to its parent joint."""
+    positions, indices, bound = _bone_mesh(skeleton.rest_joints().double().numpy())
     joints = np.zeros((len(positions), 4), dtype=np.uint16)
     joints[:, 0] = bound
     weights = np.zeros((len(positions), 4), dtype=np.float32)
     weights[:, 0] = 1.0
+    _add_skinned_mesh(document, "bones", positions, indices, joints, weights)
+
+
+def _add_body_mesh(document: _Document, body_model: SmplhMesh) -> None:
+    """Add the SMPL-H body mesh with its four-joint skin and smooth normals."""
+    indices = body_model.faces.reshape(-1)
+    index_type = np.uint16 if len(body_model.vertices) <= np.iinfo(np.uint16).max else np.uint32
+    _add_skinned_mesh(
+        document,
+        "body",
+        body_model.vertices.astype(np.float32),
+        indices.astype(index_type),
+        body_model.joints.astype(np.uint16),
+        body_model.weights.astype(np.float32),
+        normals=body_model.vertex_normals().astype(np.float32),
+    )
+
+
+def _add_skinned_mesh(
+    document: _Document,
+    name: str,
+    positions: np.ndarray,
+    indices: np.ndarray,
+    joints: np.ndarray,
+    weights: np.ndarray,
+    normals: np.ndarray | None = None,
+) -> None:
+    """Add mesh 0 and its node, skinned by skin 0: ``(V, 3)`` positions, ``(3F,)`` indices,
+    ``(V, 4)`` joints and weights, optional ``(V, 3)`` normals."""
+    library, gltf = document.library, document.gltf
     attributes = library.Attributes(
         POSITION=document.accessor(positions, "VEC3", library.ARRAY_BUFFER, bounds=True),
+        NORMAL=None
+        if normals is None
+        else document.accessor(normals, "VEC3", library.ARRAY_BUFFER),
         JOINTS_0=document.accessor(joints, "VEC4", library.ARRAY_BUFFER),
         WEIGHTS_0=document.accessor(weights, "VEC4", library.ARRAY_BUFFER),
     )
@@ -130,9 +209,14 @@ def _add_skeleton(document: _Document, skeleton: Skeleton) -> None:
         attributes=attributes,
         indices=document.accessor(indices, "SCALAR", library.ELEMENT_ARRAY_BUFFER),
     )
-    gltf.meshes.append(library.Mesh(name="bones", primitives=[primitive]))
-    gltf.nodes.append(library.Node(name="bones", mesh=0, skin=0))
-    gltf.scenes.append(library.Scene(nodes=[0, NUM_JOINTS]))
+    gltf.meshes.append(library.Mesh(name=name, primitives=[primitive]))
+    gltf.nodes.append(library.Node(name=name, mesh=0, skin=0))
+
+
+def _add_scene(document: _Document) -> None:
+    """Add the scene: the root joint and the mesh node."""
+    gltf = document.gltf
+    gltf.scenes.append(document.library.Scene(nodes=[0, NUM_JOINTS]))
     gltf.scene = 0
 
 

@@ -16,13 +16,17 @@ a BVH (its rest pose has no joint orientations), so none is assumed.
 
 Units (metres, centimetres or millimetres) come from the ratio of the rig's bone lengths to the
 SMPL-H skeleton's (or a rig map's ``units:``); the up axis from the body (``with_up_axis``).
+
+A rig without finger joints can be given them (``Retargeting.with_fingers``): SMPL-H's 30 finger
+joints are added under the rig's two hand joints, in the rest pose of the SMPL-H skeleton's flat
+hand turned by the hand's rest alignment, so that the hands can be written into the rig.
 """
 
 from __future__ import annotations
 
 import math
 import re
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path
 
@@ -33,15 +37,19 @@ import yaml
 from both2hands.geometry import (
     HAND_JOINTS,
     JOINT_NAMES,
+    LEFT_HAND_JOINTS,
+    LEFT_WRIST,
     NUM_JOINTS,
     PARENTS,
+    RIGHT_HAND_JOINTS,
+    RIGHT_WRIST,
     Skeleton,
     axis_angle_to_matrix,
     forward_kinematics,
     inverse_kinematics,
     matrix_to_axis_angle,
 )
-from both2hands.motion.bvh_rig import RigBvh, read_rig_bvh
+from both2hands.motion.bvh_rig import AddedJoint, RigBvh, read_rig_bvh
 from both2hands.motion.errors import MotionFileNotFoundError, MotionFormatError
 from both2hands.motion.motion import Motion, with_up_axis
 
@@ -62,6 +70,7 @@ _REQUIRED = ("pelvis", "left_shoulder", "right_shoulder", "left_elbow", "right_e
 _REQUIRED += ("left_wrist", "right_wrist")
 _MAP_KEYS = ("name", "joints", "units")
 _BVH_UP_AXIS = "y"
+_ADDED_ROTATION_ORDER = "ZXY"  # of added finger joints when the hand joint has no order of its own
 
 
 @dataclass(frozen=True)
@@ -150,6 +159,13 @@ def _match(bvh: RigBvh, rig_map: RigMap) -> dict[int, int]:
         index = exact.get(rig_joint, folded.get(rig_joint.lower()))
         if index is not None:
             matched[JOINT_NAMES.index(smplh_joint)] = index
+    # Fingers named as SMPL-H's (what with_fingers adds to rigs whose map names none) are read
+    # with any map that does not name those fingers itself.
+    used = set(matched.values())
+    for joint in range(HAND_JOINTS.start, NUM_JOINTS):
+        index = exact.get(JOINT_NAMES[joint])
+        if joint not in matched and index is not None and index not in used:
+            matched[joint] = index
     return matched
 
 
@@ -254,8 +270,9 @@ class Retargeting:
         if not fingers:
             raise MotionFormatError(
                 f"{bvh.source}: the rig has no finger joints (rig map {self.rig_map.name} finds "
-                "none of the SMPL-H hand joints); write the hands to an .npz instead, or map the "
-                "rig's fingers in a rig map (--rig-map, docs/formats.md)."
+                "none of the SMPL-H hand joints); write the hands to an .npz instead, add finger "
+                "joints (with_fingers, --add-fingers), or map the rig's fingers in a rig map "
+                "(--rig-map, docs/formats.md)."
             )
         hand_pose = np.asarray(hand_pose, dtype=np.float64).reshape(-1, 30, 3)
         if hand_pose.shape[0] != bvh.num_frames:
@@ -280,6 +297,70 @@ class Retargeting:
             elif parent >= 0:
                 rig_global[:, index] = rig_global[:, parent] @ local[:, index]
         return new_local
+
+    def with_fingers(self) -> Retargeting:
+        """Return the retargeting of this rig with SMPL-H's 30 finger joints added to it.
+
+        Under each of the rig's two hand joints go five fingers of three joints each, plus an
+        End Site one last segment beyond each fingertip joint. Names: the rig map's names for
+        SMPL-H's finger joints where it has them (Mixamo's ``LeftHandIndex1`` ...), else SMPL-H's
+        (``left_index1`` ...), with the hand joint's namespace prefix. OFFSETs: the skeleton's
+        flat hand, scaled to the rig's units and turned by the wrist's rest alignment, so the new
+        hand lies along the rig's forearm. Channels: three rotations in the hand joint's own
+        order (``Zrotation Xrotation Yrotation`` when it has none), all zero. Every joint,
+        OFFSET, channel and value of the file stays as it was (``RigBvh.with_joints``).
+
+        Raises:
+            MotionFormatError: the rig already has finger joints, or a new name is taken.
+        """
+        if self.finger_joints():
+            raise MotionFormatError(
+                f"{self.bvh.source}: the rig already has finger joints; write the hands onto "
+                "them (write_hands) instead of adding more."
+            )
+        rig_names = {smplh: rig for rig, smplh in self.rig_map.joints.items()}
+        offsets = self.skeleton.offsets.double().numpy()
+        added: list[AddedJoint] = []
+        names: dict[int, str] = {}
+        for wrist, hand_joints in (
+            (LEFT_WRIST, LEFT_HAND_JOINTS),
+            (RIGHT_WRIST, RIGHT_HAND_JOINTS),
+        ):
+            hand = self.bvh.joints[self.rig_joint[wrist]]
+            prefix = hand.name[: len(hand.name) - len(_bare(hand.name))]
+            names[wrist] = hand.name
+            order = hand.rotation_order
+            if len(order) != 3 or len(set(order)) != 3:
+                order = _ADDED_ROTATION_ORDER
+            turn = UNITS[self.units] * self.alignment[wrist]
+            for joint in range(hand_joints.start, hand_joints.stop):
+                smplh_name = JOINT_NAMES[joint]
+                names[joint] = prefix + rig_names.get(smplh_name, smplh_name)
+                offset = turn @ offsets[joint]
+                tip = joint not in PARENTS
+                added.append(
+                    AddedJoint(
+                        name=names[joint],
+                        parent=names[PARENTS[joint]],
+                        offset=offset,
+                        channels=tuple(f"{axis}rotation" for axis in order),
+                        end_site=offset if tip else None,
+                    )
+                )
+        bvh = self.bvh.with_joints(added)
+        finger_names = {
+            _bare(names[j]): JOINT_NAMES[j] for j in range(HAND_JOINTS.start, NUM_JOINTS)
+        }
+        rig_map = replace(self.rig_map, joints={**self.rig_map.joints, **finger_names})
+        rig_joint = _match(bvh, rig_map)
+        smplh_rest = self.skeleton.rest_joints().double().numpy()
+        return replace(
+            self,
+            bvh=bvh,
+            rig_map=rig_map,
+            rig_joint=rig_joint,
+            alignment=_alignments(rig_joint, bvh.rest_positions(), smplh_rest),
+        )
 
     def write_hands(self, path: str | Path, motion: Motion) -> None:
         """Write the file back to ``path`` with only the finger joints' rotation channels set to
@@ -336,9 +417,16 @@ def write_bvh_hands(
     motion: Motion,
     path: str | Path,
     rig_map: RigMap | str | Path | None = None,
+    add_fingers: bool = False,
 ) -> None:
-    """Write the BVH file ``source`` to ``path`` with its finger channels set to ``motion``'s hands."""
-    retarget_bvh(source, rig_map).write_hands(path, motion)
+    """Write the BVH file ``source`` to ``path`` with its finger channels set to ``motion``'s hands.
+
+    ``add_fingers``: the rig has no finger joints; add SMPL-H's (``Retargeting.with_fingers``).
+    """
+    retargeting = retarget_bvh(source, rig_map)
+    if add_fingers:
+        retargeting = retargeting.with_fingers()
+    retargeting.write_hands(path, motion)
 
 
 def _mapped_descendants(joint: int, rig_joint: dict[int, int]) -> list[int]:
