@@ -9,6 +9,9 @@
 # sampled branch outputs (stage2.inputs, stage2.guidance). For smooth hands: the text denoiser's
 # output passes a learned temporal layer (output_smoothing), both stages add velocity and
 # acceleration terms to their losses, and every window is seen in its canonical frame (frame).
+# Windows are 300 frames, the longest clip of the benchmark, so that a training window holds
+# the whole clip its text describes (window; a 150-frame window cut from a longer clip showed
+# half of what the text said, and the text denoiser learned to hold a pose).
 # The exported model carries joint limits (model.joint_limits): the training data's largest angle
 # of each hand joint plus a margin, applied to every generated hand.
 # What each choice measured:
@@ -20,7 +23,7 @@ model:
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
-  window: 150
+  window: 300                   # 10 s at 30 fps: every benchmark clip in one window
   fps: 30.0
   frame: canonical              # each window Y-up, its first pelvis at the origin, facing +z
   guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
@@ -33,19 +36,19 @@ data:
 optim:
   lr: 5.0e-4                    # the paper's 1e-4 is for 2,000 epochs; a CPU hour needs a larger step
   weight_decay: 2.0e-4
-  batch_size: 32
+  batch_size: 16                # windows of 300 frames: as many frames a step as 32 of 150
   grad_clip: 1.0
   ema_decay: 0.995
   warmup_steps: 200
 stage1:
-  steps: 2500
+  steps: 2000
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
   velocity_loss: 1.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
   acceleration_loss: 1.0        # the same on second differences
 stage2:
-  steps: 750
+  steps: 600
   inputs: sampled               # the blender trains on the frozen branches' DPM-Solver++ samples
-  windows: 2048
+  windows: 1024
   sampler: dpm
   guidance: 2.5                 # the model's guidance: the blender trains on what it gets at inference
 blend_loss:
