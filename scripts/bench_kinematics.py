@@ -1,12 +1,17 @@
 """Print FK throughput (frames/s) against smplx.lbs.batch_rigid_transform on the same input.
 
+The two are timed in turn, call after call in the same process, and each figure is the median
+over the repeats, so that load from other work on the machine hits both alike.
+
 Usage: python scripts/bench_kinematics.py [--batch 64] [--frames 150] [--repeats 20]
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
+from collections.abc import Callable
 
 import torch
 from smplx.lbs import batch_rigid_transform
@@ -14,14 +19,17 @@ from smplx.lbs import batch_rigid_transform
 from both2hands.geometry import PARENTS, Skeleton, axis_angle_to_matrix, forward_kinematics
 
 
-def _best_seconds(function, repeats: int) -> float:
-    function()  # warm-up
-    best = float("inf")
+def _median_seconds(functions: list[Callable[[], object]], repeats: int) -> list[float]:
+    """Return each function's median seconds per call, the functions called in turn."""
+    for function in functions:
+        function()  # warm-up
+    seconds: list[list[float]] = [[] for _ in functions]
     for _ in range(repeats):
-        start = time.perf_counter()
-        function()
-        best = min(best, time.perf_counter() - start)
-    return best
+        for function, times in zip(functions, seconds, strict=True):
+            start = time.perf_counter()
+            function()
+            times.append(time.perf_counter() - start)
+    return [statistics.median(times) for times in seconds]
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -43,11 +51,11 @@ def main(argv: list[str] | None = None) -> None:
         _, ours = forward_kinematics(rotations, offsets, PARENTS)
         theirs, _ = batch_rigid_transform(rotations, rest_joints, parents, dtype=torch.float32)
         max_difference = (ours - theirs).abs().max().item()
-        ours_s = _best_seconds(
-            lambda: forward_kinematics(rotations, offsets, PARENTS), args.repeats
-        )
-        theirs_s = _best_seconds(
-            lambda: batch_rigid_transform(rotations, rest_joints, parents, dtype=torch.float32),
+        ours_s, theirs_s = _median_seconds(
+            [
+                lambda: forward_kinematics(rotations, offsets, PARENTS),
+                lambda: batch_rigid_transform(rotations, rest_joints, parents, dtype=torch.float32),
+            ],
             args.repeats,
         )
 

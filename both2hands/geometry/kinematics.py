@@ -35,13 +35,106 @@ def tree_levels(parents: tuple[int, ...]) -> tuple[tuple[tuple[int, ...], tuple[
     return tuple(levels)
 
 
+_BLOCK_FRAMES = 512
+"""Most frames in one block of the internal layout: few enough that a block's rows stay in cache
+through the transposing copies, enough that each op's work outweighs its dispatch."""
+
+
 @lru_cache(maxsize=32)
-def _level_indices(parents: tuple[int, ...]) -> tuple[tuple[torch.Tensor, torch.Tensor], ...]:
-    """Return ``tree_levels(parents)`` as index tensors ``(joints, their parents)`` per level."""
-    return tuple(
-        (torch.tensor(joints), torch.tensor(joint_parents))
-        for joints, joint_parents in tree_levels(parents)
-    )
+def _level_runs(parents: tuple[int, ...]) -> tuple[tuple[slice, slice], ...]:
+    """Return ``(joints, their parents)`` as joint-axis slices, level by level.
+
+    Each level is cut into runs whose joints, and whose parents, are evenly spaced, so that both
+    are strided views instead of gathered copies. A parent slice of length 1 stands for a parent
+    shared by the whole run (it broadcasts).
+    """
+    runs = []
+    for joints, joint_parents in tree_levels(parents):
+        start = 0
+        while start < len(joints):
+            end = start + 1
+            joint_step = parent_step = 0
+            if end < len(joints) and joint_parents[end] >= joint_parents[start]:
+                joint_step = joints[end] - joints[start]
+                parent_step = joint_parents[end] - joint_parents[start]
+                while (
+                    end + 1 < len(joints)
+                    and joints[end + 1] - joints[end] == joint_step
+                    and joint_parents[end + 1] - joint_parents[end] == parent_step
+                ):
+                    end += 1
+                end += 1
+            runs.append(
+                (
+                    _strided_slice(joints[start], joint_step, end - start),
+                    _strided_slice(joint_parents[start], parent_step, end - start),
+                )
+            )
+            start = end
+    return tuple(runs)
+
+
+def _strided_slice(first: int, step: int, count: int) -> slice:
+    if step == 0 or count == 1:
+        return slice(first, first + 1)
+    return slice(first, first + step * (count - 1) + 1, step)
+
+
+def _to_blocks(rows: torch.Tensor, block: int, blocks: int) -> torch.Tensor:
+    """Return ``(count, width)`` rows as ``(blocks, width, block)``, zero-padded at the end."""
+    count, width = rows.shape
+    full = count // block
+    if full == blocks:
+        return rows.reshape(blocks, block, width).transpose(1, 2).contiguous()
+    blocked = rows.new_empty(blocks, width, block)
+    blocked[:full].copy_(rows[: full * block].reshape(full, block, width).transpose(1, 2))
+    rest = count - full * block
+    blocked[full, :, :rest].copy_(rows[full * block :].t())
+    blocked[full, :, rest:].zero_()
+    return blocked
+
+
+def _from_blocks(blocked: torch.Tensor, count: int) -> torch.Tensor:
+    """Return ``(blocks, width, block)`` as the first ``count`` rows ``(count, width)``."""
+    blocks, width, block = blocked.shape
+    rows = blocked.new_empty(count, width)
+    full = count // block
+    rows[: full * block].view(full, block, width).copy_(blocked[:full].transpose(1, 2))
+    if full < blocks:
+        rows[full * block :].copy_(blocked[full, :, : count - full * block].t())
+    return rows
+
+
+def _compose(
+    parent_rotations: torch.Tensor,
+    parent_positions: torch.Tensor,
+    child_local: torch.Tensor,
+    child_bones: torch.Tensor,
+    rotations: torch.Tensor,
+    positions: torch.Tensor,
+    tracked: bool,
+) -> None:
+    """Write a run's global rotations and positions into the views ``rotations``, ``positions``.
+
+    ``R = R_parent @ R_local`` and ``p = p_parent + R_parent @ o``. Shapes: rotations ``(blocks, k, 3, 3, block)``, positions and bones ``(blocks, k, 3, block)``,
+    any of them with size-1 axes that broadcast. ``tracked``: autograd records the ops, which
+    rules out ``out=``.
+    """
+    # Columns j of R_parent against rows j of R_local: three broadcast multiply-adds over long
+    # contiguous rows of the batch.
+    parent_columns = parent_rotations.unsqueeze(4).unbind(3)  # (..., 3, 1, block) each
+    child_rows = child_local.unsqueeze(2).unbind(3)  # (..., 1, 3, block) each
+    position_columns = parent_rotations.unbind(3)  # (..., 3, block) each
+    bone_components = child_bones.unsqueeze(2).unbind(3)  # (..., 1, block) each
+    if tracked:
+        rotations.copy_(parent_columns[0] * child_rows[0])
+        positions.copy_(torch.addcmul(parent_positions, position_columns[0], bone_components[0]))
+    else:
+        torch.mul(parent_columns[0], child_rows[0], out=rotations)
+        torch.addcmul(parent_positions, position_columns[0], bone_components[0], out=positions)
+    for j in (1, 2):
+        rotations.addcmul_(parent_columns[j], child_rows[j])
+        positions.addcmul_(position_columns[j], bone_components[j])
 
 
 def forward_kinematics(
@@ -64,10 +157,11 @@ def forward_kinematics(
     ``position[parent] + global_rotation[parent] @ offsets[j]`` and has global rotation
     ``global_rotation[parent] @ local_rotations[j]``, as in ``smplx.lbs.batch_rigid_transform``.
 
-    Internally the batch is moved to the last axis, ``(J, 3, 3, N)``, where the 3×3 products of a
-    whole level are a few broadcast multiply-adds over long contiguous rows: several times faster
-    on a CPU than batched ``matmul`` on millions of tiny matrices. Each level gathers its joints'
-    rows and writes its results back in place, so the joints keep their own order throughout.
+    Internally the frames are cut into blocks with the frame axis last, ``(blocks, J, 3, 3,
+    block)``: there the 3×3 products of a level are a few broadcast multiply-adds over contiguous
+    rows, much faster on a CPU than batched ``matmul`` on millions of tiny matrices, and the two
+    transposing copies (in and out) stay cache-friendly. Joints keep their own order; each level
+    reads its joints and their parents as strided views (``_level_runs``) and writes in place.
     """
     parents = tuple(int(p) for p in parents)
     num_joints = len(parents)
@@ -84,46 +178,47 @@ def forward_kinematics(
             f"root_translation must have shape (..., 3), got {tuple(root_translation.shape)}."
         )
     batch_shape = local_rotations.shape[:-3]
-    device = local_rotations.device
-
-    # (..., J, 3, 3) -> (J, 3, 3, N): one transposing copy, rows contiguous over the batch.
-    local = local_rotations.reshape(-1, num_joints * 9).t().contiguous()
-    count = local.shape[-1]
-    local = local.view(num_joints, 3, 3, count)
+    frames = local_rotations.reshape(-1, num_joints * 9)
+    count = frames.shape[0]
+    blocks = max(1, -(-count // _BLOCK_FRAMES))
+    block = max(1, -(-count // blocks))
+    local = _to_blocks(frames, block, blocks).view(blocks, num_joints, 3, 3, block)
     offsets = offsets.to(local_rotations)
     if offsets.dim() == 2:
-        bone = offsets[:, :, None]  # (J, 3, 1), broadcast over N
+        bones = offsets[None, :, :, None]  # (1, J, 3, 1), broadcast over the frames
     else:
-        bone = offsets.expand(*batch_shape, num_joints, 3).reshape(count, num_joints * 3)
-        bone = bone.t().contiguous().view(num_joints, 3, count)
+        bones = offsets.expand(*batch_shape, num_joints, 3).reshape(count, num_joints * 3)
+        bones = _to_blocks(bones, block, blocks).view(blocks, num_joints, 3, block)
+    tracked = torch.is_grad_enabled() and (
+        local_rotations.requires_grad
+        or offsets.requires_grad
+        or (root_translation is not None and root_translation.requires_grad)
+    )
 
     rotations = torch.empty_like(local)
-    positions = local.new_empty(num_joints, 3, count)
-    rotations[0] = local[0]
-    positions[0] = bone[0]
+    positions = local.new_empty(blocks, num_joints, 3, block)
+    rotations[:, 0] = local[:, 0]
+    positions[:, 0] = bones[:, 0]
     if root_translation is not None:
-        translation = root_translation.to(local_rotations).expand(*batch_shape, 3).reshape(-1, 3)
-        positions[0] = positions[0] + translation.t()
-    for joints, joint_parents in _level_indices(parents):
-        joints, joint_parents = joints.to(device), joint_parents.to(device)
-        parent_rotations = rotations.index_select(0, joint_parents)  # (k, 3, 3, N)
-        child_rotations = local.index_select(0, joints)
-        child_bones = bone.index_select(0, joints)
-        # R_child[i, m] = sum_j R_parent[i, j] R_local[j, m];  p_child = p_parent + R_parent @ offset
-        level_rotations = parent_rotations[:, :, 0, None, :] * child_rotations[:, None, 0, :, :]
-        level_positions = positions.index_select(0, joint_parents)
-        for j in (1, 2):
-            level_rotations.addcmul_(
-                parent_rotations[:, :, j, None, :], child_rotations[:, None, j, :, :]
-            )
-        for j in (0, 1, 2):
-            level_positions.addcmul_(parent_rotations[:, :, j, :], child_bones[:, None, j, :])
-        rotations.index_copy_(0, joints, level_rotations)
-        positions.index_copy_(0, joints, level_positions)
-
-    # (J, 3, 3, N) -> (N, J, 3, 3): the transposing copy back, batch first.
-    global_rotations = rotations.view(num_joints * 9, count).t().contiguous()
-    joint_positions = positions.view(num_joints * 3, count).t().contiguous()
+        translation = root_translation.to(local_rotations).expand(*batch_shape, 3).reshape(count, 3)
+        positions[:, 0] += _to_blocks(translation, block, blocks)
+    for joints, joint_parents in _level_runs(parents):
+        parent_rotations = rotations[:, joint_parents]
+        if tracked:
+            # Autograd keeps the parents for the backward pass; later in-place writes to
+            # `rotations` would invalidate a view.
+            parent_rotations = parent_rotations.clone()
+        _compose(
+            parent_rotations,
+            positions[:, joint_parents],
+            local[:, joints],
+            bones[:, joints],
+            rotations[:, joints],
+            positions[:, joints],
+            tracked,
+        )
+    global_rotations = _from_blocks(rotations.view(blocks, num_joints * 9, block), count)
+    joint_positions = _from_blocks(positions.view(blocks, num_joints * 3, block), count)
     return (
         global_rotations.view(*batch_shape, num_joints, 3, 3),
         joint_positions.view(*batch_shape, num_joints, 3),

@@ -8,6 +8,7 @@ from both2hands.geometry import (
     axis_angle_to_matrix,
     forward_kinematics,
     inverse_kinematics,
+    kinematics,
     tree_levels,
 )
 
@@ -132,3 +133,53 @@ def test_fk_of_a_multi_axis_batch_equals_smplx_per_row_and_is_contiguous():
     torch.testing.assert_close(
         global_rotations.reshape(15, 52, 3, 3), transforms[..., :3, :3], atol=1e-5, rtol=0
     )
+
+
+def test_fk_over_several_frame_blocks_equals_smplx_with_and_without_autograd():
+    # More frames than one internal block, and not a multiple of it: the last block is padded.
+    skeleton = Skeleton.default()
+    frames = 2 * kinematics._BLOCK_FRAMES + 37
+    rotations = _random_rotations(frames, 52, seed=8, dtype=torch.float32)
+    rest = skeleton.rest_joints().float().expand(frames, 52, 3).contiguous()
+    expected, transforms = batch_rigid_transform(
+        rotations, rest, torch.tensor(PARENTS), dtype=torch.float32
+    )
+    global_rotations, positions = forward_kinematics(rotations, skeleton.offsets, PARENTS)
+    torch.testing.assert_close(positions, expected, atol=1e-5, rtol=0)
+    torch.testing.assert_close(global_rotations, transforms[..., :3, :3], atol=1e-5, rtol=0)
+    tracked_rotations, tracked_positions = forward_kinematics(
+        rotations.clone().requires_grad_(True), skeleton.offsets, PARENTS
+    )
+    assert tracked_positions.requires_grad
+    torch.testing.assert_close(tracked_positions.detach(), positions, atol=0, rtol=0)
+    torch.testing.assert_close(tracked_rotations.detach(), global_rotations, atol=0, rtol=0)
+
+
+def _fk_joint_by_joint(local_rotations, offsets, parents):
+    rotations, positions = [local_rotations[..., 0, :, :]], [offsets[..., 0, :]]
+    for joint in range(1, len(parents)):
+        parent_rotation = rotations[parents[joint]]
+        positions.append(
+            positions[parents[joint]] + (parent_rotation @ offsets[..., joint, :, None])[..., 0]
+        )
+        rotations.append(parent_rotation @ local_rotations[..., joint, :, :])
+    return torch.stack(rotations, dim=-3), torch.stack(positions, dim=-2)
+
+
+@pytest.mark.parametrize(
+    "parents",
+    [
+        (-1, 0, 0, 1, 2, 1, 0, 6, 6, 3, 7, 4, 8),  # parents that go back and forth within a level
+        (-1, 0, 1, 2, 3),  # a chain
+        (-1,),  # the root alone
+    ],
+)
+def test_fk_of_other_trees_equals_joint_by_joint_fk(parents):
+    generator = torch.Generator().manual_seed(9)
+    rotations = _random_rotations(4, len(parents), seed=10)
+    offsets = torch.randn(4, len(parents), 3, generator=generator, dtype=torch.float64)
+    expected = _fk_joint_by_joint(rotations, offsets, parents)
+    for actual, reference in zip(
+        forward_kinematics(rotations, offsets, parents), expected, strict=True
+    ):
+        torch.testing.assert_close(actual, reference, atol=1e-12, rtol=0)
