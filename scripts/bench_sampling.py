@@ -1,7 +1,7 @@
 """Print seconds per generated sample for the paper procedure and the fast samplers.
 
 For each model size (the paper's and the CPU default, random weights: timing only) and one
-150-frame window at batch 1, times
+window of that model's length (``model.window``) at batch 1, times
   paper:  both branches x 1000 DDPM steps, then 3 blending passes;
   ddim:   both branches x 50 DDIM steps, then 3 blending passes;
   dpm:    both branches x 20 DPM-Solver++ steps, then 3 blending passes;
