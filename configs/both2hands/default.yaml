@@ -41,7 +41,7 @@ optim:
   ema_decay: 0.995
   warmup_steps: 200
 stage1:
-  steps: 2000
+  steps: 1750
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
   velocity_loss: 1.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
   acceleration_loss: 1.0        # the same on second differences
