@@ -119,7 +119,13 @@ def test_bench_synthetic_times_the_dataset_and_prints_its_statistics(load_script
 def test_bench_text_decoder_agrees_with_torch_on_the_shipped_model(load_script, capsys) -> None:
     load_script("bench_text_decoder").main(["--batch", "2", "--repeats", "1"])
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0].endswith("batch=2 frames=151 words=65")
+    from both2hands.checkpoint import read_model_config
+    from both2hands.pipeline import DEFAULT_MODEL_PATH
+
+    config = read_model_config(DEFAULT_MODEL_PATH)
+    # One prefix token, then one token per frame of the window (two hands a two-frame patch).
+    tokens, words = config.window + 1, config.text_denoiser.text_tokens + 1
+    assert lines[0].endswith(f"batch=2 frames={tokens} words={words}")
     assert [line.split(":")[0] for line in lines[1:]] == ["padded frames", "no padded frames"]
     for line in lines[1:]:
         torch_s, fast_s, ratio, difference = _numbers(line.split(":", 1)[1])
