@@ -10,9 +10,10 @@ facing the subject. Fingers have one colour each.
 Drawing uses matplotlib's Agg canvas directly (no pyplot), so it works without a display and does
 not change the backend of the calling process. Joint positions of all frames come from one batched
 forward-kinematics call. An animation draws its still parts (panes, titles, legend) once and then,
-per frame, only the moving artists over a copy of them (blitting): text is most of the drawing
-cost, and it barely changes from frame to frame. Outputs are written to a temporary file beside the target and renamed
-into place, so a failure never leaves a partial file.
+per frame, only the moving parts over a copy of them, painted straight through the Agg renderer
+(``_Painter``): text is most of a full draw's cost and it barely changes from frame to frame, and
+most of a moving artist's own draw is Python overhead. Outputs are written to a temporary file
+beside the target and renamed into place, so a failure never leaves a partial file.
 """
 
 from __future__ import annotations
@@ -34,11 +35,15 @@ from matplotlib.animation import AbstractMovieWriter, FFMpegWriter, PillowWriter
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
-from matplotlib.colors import to_rgb
+from matplotlib.colors import to_rgb, to_rgba
 from matplotlib.figure import Figure
 from matplotlib.gridspec import GridSpec
+from matplotlib.lines import Line2D
+from matplotlib.markers import MarkerStyle
 from matplotlib.patches import Polygon
+from matplotlib.path import Path as MplPath
 from matplotlib.text import Text
+from matplotlib.transforms import Affine2D, IdentityTransform
 from PIL import Image, ImageDraw, ImageFont
 
 from both2hands.geometry import (
@@ -375,24 +380,40 @@ class _Cell:
         # A full draw paints each pane's artists by zorder, ties in the order they were added.
         return [artist for pane in panes for artist in sorted(pane, key=lambda a: a.get_zorder())]
 
-    def show(self, frame: int) -> None:
-        """Move every artist to ``frame`` (an index into the scene's drawn frames)."""
+    def frame_data(self, frame: int) -> dict:
+        """Return what ``show`` gives each moving artist for ``frame``, keyed by the artist."""
         scene = self.scene
-        self.body_lines.set_segments(
-            np.concatenate(
+        data = {
+            self.body_lines: np.concatenate(
                 (scene.floor[frame], scene.body_bones[frame], scene.body_hand_bones[frame])
-            )
-        )
-        self.head.set_data(scene.head[frame, :1], scene.head[frame, 1:])
-        self.clock.set_text(f"{scene.times[frame]:.2f} s  #{scene.source_frames[frame]}")
+            ),
+            self.head: scene.head[frame][None],
+        }
         for side, artists in self.hands.items():
             hand = scene.hands[side]
-            artists["palm"].set_xy(hand["palm"][frame])
-            artists["bones"].set_segments(
-                np.concatenate((hand["metacarpals"][frame], hand["fingers"][frame]))
+            data[artists["palm"]] = hand["palm"][frame]
+            data[artists["bones"]] = np.concatenate(
+                (hand["metacarpals"][frame], hand["fingers"][frame])
             )
-            artists["joints"].set_offsets(hand["joints"][frame])
-            artists["wrist"].set_data(hand["wrist"][frame, :1], hand["wrist"][frame, 1:])
+            data[artists["joints"]] = hand["joints"][frame]
+            data[artists["wrist"]] = hand["wrist"][frame][None]
+        return data
+
+    def clock_label(self, frame: int) -> str:
+        return f"{self.scene.times[frame]:.2f} s  #{self.scene.source_frames[frame]}"
+
+    def show(self, frame: int) -> None:
+        """Move every artist to ``frame`` (an index into the scene's drawn frames)."""
+        for artist, values in self.frame_data(frame).items():
+            if isinstance(artist, LineCollection):
+                artist.set_segments(values)
+            elif isinstance(artist, Line2D):
+                artist.set_data(values[:, 0], values[:, 1])
+            elif isinstance(artist, Polygon):
+                artist.set_xy(values)
+            else:
+                artist.set_offsets(values)
+        self.clock.set_text(self.clock_label(frame))
 
 
 def _finger_legend(figure: Figure, y: float) -> None:
@@ -559,28 +580,172 @@ class _TextStamp:
         region[:] = np.rint(region * (1 - coverage) + self.colour * coverage)
 
 
+class _Painter:
+    """Paints a cell's moving artists straight through the Agg renderer, in pixel coordinates.
+
+    An artist's own ``draw`` spends far more in Python (a ``Path`` object per line segment,
+    property look-ups, transform stacks) than Agg spends rasterising it. The painter reads each
+    artist's style once; per frame it maps the frame's points through the pane's fixed data-to-pixel
+    affine and hands Agg one path per colour and width (line collections) or per colour (markers).
+    What changes against an artist's own draw: within a line collection, segments of one style are
+    painted together, in the order each style first appears, so where bones of two colours cross
+    the other one may be on top.
+    """
+
+    def __init__(self, cell: _Cell, renderer) -> None:
+        self.renderer = renderer
+        self.steps = [(artist, self._step(artist)) for artist in cell.moving_artists()]
+
+    def paint(self, data: dict) -> None:
+        """Paint every moving artist at ``data`` (``_Cell.frame_data`` of one frame)."""
+        for artist, step in self.steps:
+            step(data[artist])
+
+    def _gc(self, artist, colour, width: float, joinstyle=None, capstyle=None):
+        gc = self.renderer.new_gc()
+        gc.set_clip_rectangle(artist.get_clip_box())
+        gc.set_antialiased(True)
+        gc.set_foreground(tuple(colour), isRGBA=True)
+        gc.set_linewidth(width)
+        if joinstyle:
+            gc.set_joinstyle(joinstyle)
+        if capstyle:
+            gc.set_capstyle(capstyle)
+        return gc
+
+    @staticmethod
+    def _affine(artist) -> tuple[np.ndarray, np.ndarray]:
+        matrix = artist.axes.transData.get_affine().get_matrix()
+        return matrix[:2, :2].T.copy(), matrix[:2, 2].copy()
+
+    def _step(self, artist):
+        if isinstance(artist, LineCollection):
+            return self._lines_step(artist)
+        if isinstance(artist, Line2D):
+            return self._line_markers_step(artist)
+        if isinstance(artist, Polygon):
+            return self._patch_step(artist)
+        return self._scatter_step(artist)
+
+    def _lines_step(self, collection: LineCollection):
+        linear, shift = self._affine(collection)
+        colours = collection.get_colors()
+        widths = np.broadcast_to(collection.get_linewidths(), (len(colours),))
+        groups: dict[tuple, list[int]] = {}
+        for index, (colour, width) in enumerate(zip(colours, widths, strict=True)):
+            groups.setdefault((tuple(colour), float(width)), []).append(index)
+        plans = []
+        for (colour, width), members in groups.items():
+            codes = np.tile([MplPath.MOVETO, MplPath.LINETO], len(members)).astype(np.uint8)
+            gc = self._gc(
+                collection, colour, width, collection.get_joinstyle(), collection.get_capstyle()
+            )
+            plans.append((np.array(members), codes, gc))
+        identity = IdentityTransform()
+
+        def step(segments: np.ndarray) -> None:
+            pixels = segments @ linear + shift
+            for members, codes, gc in plans:
+                path = MplPath(pixels[members].reshape(-1, 2), codes)
+                self.renderer.draw_path(gc, path, identity)
+
+        return step
+
+    def _markers_step(self, artist, marker_path, marker_transform, faces, edges, width, style):
+        linear, shift = self._affine(artist)
+        groups: dict[tuple, list[int]] = {}
+        for index, (face, edge) in enumerate(zip(faces, edges, strict=True)):
+            groups.setdefault((tuple(face), tuple(edge)), []).append(index)
+        plans = []
+        for (face, edge), members in groups.items():
+            gc = self._gc(artist, edge, width, *style)
+            plans.append((np.array(members), face, gc))
+        identity = IdentityTransform()
+
+        def step(points: np.ndarray) -> None:
+            pixels = points @ linear + shift
+            for members, face, gc in plans:
+                self.renderer.draw_markers(
+                    gc, marker_path, marker_transform, MplPath(pixels[members]), identity, face
+                )
+
+        return step
+
+    def _scatter_step(self, collection):
+        # One draw_path_collection call, as the collection's own draw makes for varied colours
+        # (draw_markers would snap each marker to the pixel grid).
+        linear, shift = self._affine(collection)
+        # Marker sizes are points; the collection turns them into pixels when it draws, which an
+        # animated artist has not done yet.
+        collection.set_sizes(collection.get_sizes(), collection.get_figure(root=True).dpi)
+        gc = self._gc(
+            collection, (0, 0, 0, 1), 1.0, collection.get_joinstyle(), collection.get_capstyle()
+        )
+        style = (
+            IdentityTransform(),
+            collection.get_paths(),
+            collection.get_transforms(),
+        )
+        colours = (
+            collection.get_facecolor(),
+            collection.get_edgecolor(),
+            collection.get_linewidths(),
+            collection.get_linestyle(),
+            [True],
+            [None],
+        )
+        identity = IdentityTransform()
+
+        def step(points: np.ndarray) -> None:
+            self.renderer.draw_path_collection(
+                gc, *style, points @ linear + shift, identity, *colours, "screen"
+            )
+
+        return step
+
+    def _line_markers_step(self, line: Line2D):
+        marker = MarkerStyle(line.get_marker())
+        size = self.renderer.points_to_pixels(line.get_markersize())
+        face = to_rgba(line.get_markerfacecolor(), line.get_alpha())
+        edge = to_rgba(line.get_markeredgecolor(), line.get_alpha())
+        return self._markers_step(
+            line,
+            marker.get_path(),
+            (marker.get_transform() + Affine2D().scale(size)).frozen(),
+            [face],
+            [edge],
+            line.get_markeredgewidth(),
+            (marker.get_joinstyle(), marker.get_capstyle()),
+        )
+
+    def _patch_step(self, patch: Polygon):
+        def step(points: np.ndarray) -> None:
+            patch.set_xy(points)
+            patch.draw(self.renderer)
+
+        return step
+
+
 def _blit_frames(figure: Figure, cell: _Cell, count: int) -> Iterator[int]:
     """Yield ``0 .. count - 1`` with that frame drawn on ``figure``'s canvas.
 
-    The still parts are drawn once; each frame restores them and paints only the moving artists
-    on top, which matches a full draw except where a moving artist crosses a pane's border (the
-    border is painted under it instead of over it); the clock label is stamped with PIL.
+    The still parts are drawn once; each frame restores them and paints only the moving parts on
+    top (``_Painter``), which matches a full draw except where a moving line crosses a pane's
+    border (the border is painted under it instead of over it) or bones of two colours cross;
+    the clock label is stamped with PIL.
     """
-    artists = cell.moving_artists()
-    for artist in (*artists, cell.clock):
+    for artist in (*cell.moving_artists(), cell.clock):
         artist.set_animated(True)
     canvas = figure.canvas
     canvas.draw()
     background = canvas.copy_from_bbox(figure.bbox)
     clock = _TextStamp(cell.clock, figure)
     pixels = np.asarray(canvas.buffer_rgba())
-    renderer = canvas.get_renderer()
+    painter = _Painter(cell, canvas.get_renderer())
     for frame in range(count):
         canvas.restore_region(background)
-        cell.show(frame)
-        for artist in artists:
-            artist.draw(renderer)
-        clock.draw(pixels, cell.clock.get_text())
+        painter.paint(cell.frame_data(frame))
+        clock.draw(pixels, cell.clock_label(frame))
         yield frame
 
 

@@ -42,10 +42,11 @@ def test_blitted_frames_match_full_draws(scene) -> None:
     for reference, fast in zip(full, blitted, strict=True):
         assert fast.shape == reference.shape
         difference = np.abs(fast - reference).max(axis=-1)
-        # The skeleton and panes are the same pixels; the clock's glyphs (PIL, not matplotlib)
-        # and pane borders under moving lines differ slightly.
+        # The skeleton and panes are the same pixels; the clock's glyphs (PIL, not matplotlib),
+        # pane borders under moving lines and crossings of same-coloured lines (painted as one
+        # path, so not blended twice) differ slightly.
         assert difference.mean() < 0.3
-        assert (difference > 0).mean() < 0.003
+        assert (difference > 16).mean() < 0.003
         assert (difference > 96).mean() < 0.002
     # Frames differ from each other (the stick figure moves), so the comparison can fail.
     assert np.abs(blitted[0] - blitted[-1]).mean() > 10 * np.abs(blitted[0] - full[0]).mean()
