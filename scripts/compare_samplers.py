@@ -1,7 +1,8 @@
 """Compare samplers of a model on the protocol's own metrics: quality and time per replication.
 
 For each sampler (default: DDPM-1000, DDIM-50, DPM-Solver++-20 and -10) runs ``run_protocol``
-on the first ``--clips`` clips of the test split, ``--replications`` times, without
+on the first ``--clips`` clips of ``--split`` (default ``val``: samplers are a choice, made on
+validation), ``--replications`` times, without
 MultiModality, and prints one line per sampler: the blended output's R-precision top-3, FID and
 gesture accuracy, the text branch's top-3, and the seconds per replication (generation and
 scoring of all rows). DDPM runs on the first ``--ddpm-clips`` clips, ``--ddpm-replications``
@@ -10,7 +11,7 @@ run that way, so that every sampler has a line on DDPM's clips. Every sampler se
 seed); FID on a few dozen clips is biased upwards (compare samplers, not the paper).
 
 Usage: python scripts/compare_samplers.py [--checkpoint DIR] [--data DIR] [--evaluator DIR]
-    [--clips 64] [--replications 1] [--ddpm-clips 32] [--ddpm-replications 1]
+    [--split val] [--clips 64] [--replications 1] [--ddpm-clips 32] [--ddpm-replications 1]
     [--samplers ddpm-1000,ddim-50,dpm-20,dpm-10] [--out runs/eval/compare_samplers.json]
 """
 
@@ -39,6 +40,7 @@ def _measure(
     args: argparse.Namespace, sampler: str, steps: int, clips: int, replications: int
 ) -> dict:
     config = ProtocolConfig(
+        split=args.split,
         max_clips=clips,
         replications=replications,
         mm_replications=0,
@@ -74,6 +76,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_MODEL_PATH)
     parser.add_argument("--data", type=Path, default=ROOT / "data" / "synthetic")
     parser.add_argument("--evaluator", type=Path, default=None, help="default: the shipped one")
+    parser.add_argument("--split", default="val")
     parser.add_argument("--clips", type=int, default=64)
     parser.add_argument("--ddpm-clips", type=int, default=32)
     parser.add_argument("--replications", type=int, default=1)
@@ -106,6 +109,7 @@ def main(argv: list[str] | None = None) -> None:
     document = {
         "checkpoint": str(args.checkpoint),
         "data": str(args.data),
+        "split": args.split,
         "threads": torch.get_num_threads(),
         "samplers": entries,
     }

@@ -82,6 +82,7 @@ def test_a_valid_extreme_request_writes_finite_hands(tiny_model_folder, tmp_path
     ("extra", "flag"),
     [
         (["--max-clips", "0"], "--max-clips"),
+        (["--max-clips", "31"], "--max-clips"),  # fewer than R-precision's 32
         (["--num-steps", "0"], "--num-steps"),
         (["--guidance", "nan"], "--guidance"),
         (["--replications", "0"], "--replications"),

@@ -203,6 +203,12 @@ def run(args: argparse.Namespace) -> None:
 
         args.checkpoint = DEFAULT_MODEL_PATH
 
+    least = ProtocolConfig.r_precision_batch
+    if args.max_clips is not None and args.max_clips < least:
+        raise CommandError(
+            f"--max-clips {args.max_clips}: the protocol ranks each text against {least} motions "
+            f"(R-precision), so it needs at least {least} clips (the gate, --gate, does not)."
+        )
     config = ProtocolConfig(
         split=args.split or "test",
         max_clips=args.max_clips,

@@ -171,6 +171,13 @@ class ProtocolConfig:
         check_precision(self.precision)
         if self.replications < 1:
             raise ValueError(f"replications must be at least 1, got {self.replications}.")
+        if self.max_clips is not None and self.max_clips < self.r_precision_batch:
+            # Checked here, not after a replication's sampling has run.
+            raise ValueError(
+                f"max_clips={self.max_clips}: R-precision ranks each text against "
+                f"r_precision_batch={self.r_precision_batch} motions, so at least that many "
+                "clips are needed."
+            )
         if self.mm_conditions < 1 or self.mm_samples < 2 or self.mm_pairs < 1:
             raise ValueError(
                 "MultiModality needs mm_conditions >= 1, mm_samples >= 2 and mm_pairs >= 1, got "
@@ -313,6 +320,11 @@ def _load_split(
 
     data = read_split(folder, config.split)
     records = data.records[: config.max_clips]
+    if len(records) < config.r_precision_batch:
+        raise ValueError(
+            f"{folder}: split {config.split!r} has {len(records)} clips; R-precision ranks each "
+            f"text against {config.r_precision_batch} motions, so at least that many are needed."
+        )
     clips = [data.clip(k, f"{folder}#{record['index']}") for k, record in enumerate(records)]
     requests = shape_requests(records, clips)
     hand_poses = [clip.hand_pose for clip in clips]

@@ -14,7 +14,7 @@ def test_each_sampler_is_the_protocol_on_its_clips(
     load_script("compare_samplers").main(
         [
             "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
-            "--evaluator", str(tiny_evaluator), "--clips", "40", "--replications", "2", "--ddpm-clips", "32",
+            "--split", "test", "--evaluator", str(tiny_evaluator), "--clips", "40", "--replications", "2", "--ddpm-clips", "32",
             "--samplers", "ddpm-3,dpm-2", "--out", str(out),
         ]
     )  # fmt: skip
@@ -31,3 +31,13 @@ def test_each_sampler_is_the_protocol_on_its_clips(
     lines = capsys.readouterr().out.splitlines()
     assert lines[1].startswith("ddpm-3") and "[DDPM: fewer clips or replications]" in lines[1]
     assert len([line for line in lines if " clips  R@3 " in line]) == 3
+
+
+def test_a_split_smaller_than_r_precisions_batch_is_refused_before_sampling(
+    tiny_model, tiny_dataset, tiny_evaluator
+) -> None:
+    import pytest
+
+    config = ProtocolConfig(split="val", replications=1, mm_replications=0, num_steps=2)
+    with pytest.raises(ValueError, match=r"split 'val' has \d+ clips; R-precision ranks"):
+        run_protocol(tiny_model, tiny_dataset, tiny_evaluator, config=config, log=None)

@@ -90,6 +90,12 @@ def test_table_is_printed_with_the_paper_rows(result) -> None:
     assert "replication 2/2 done" in lines[-2]
 
 
+def test_too_few_clips_for_r_precision_are_refused_before_sampling() -> None:
+    with pytest.raises(ValueError, match="max_clips=31: R-precision ranks each text against"):
+        ProtocolConfig(max_clips=31)
+    assert ProtocolConfig(max_clips=31, r_precision_batch=31).max_clips == 31
+
+
 def test_quick_mode_shrinks_the_protocol() -> None:
     quick = ProtocolConfig().quick()
     assert (quick.max_clips, quick.replications, quick.mm_replications) == (64, 3, 1)
