@@ -8,11 +8,13 @@ gesture accuracy, the text branch's top-3, and the seconds per replication (gene
 scoring of all rows). DDPM runs on the first ``--ddpm-clips`` clips, ``--ddpm-replications``
 times only (its 1000 steps cost 50 times DPM-Solver++'s 20); the other samplers are then also
 run that way, so that every sampler has a line on DDPM's clips. Every sampler sees the same texts and initial noise (same
-seed); FID on a few dozen clips is biased upwards (compare samplers, not the paper).
+seed); FID on a few dozen clips is biased upwards (compare samplers, not the paper). The last
+lines give each sampler's relative difference from DDPM on DDPM's clips. The wrong-text control
+row is left out unless ``--wrong-text`` (it would double the sampling).
 
 Usage: python scripts/compare_samplers.py [--checkpoint DIR] [--data DIR] [--evaluator DIR]
     [--split val] [--clips 64] [--replications 1] [--ddpm-clips 32] [--ddpm-replications 1]
-    [--samplers ddpm-1000,ddim-50,dpm-20,dpm-10] [--out runs/eval/compare_samplers.json]
+    [--samplers ddpm-1000,ddim-50,dpm-20,dpm-10] [--wrong-text] [--out runs/eval/compare_samplers.json]
 """
 
 from __future__ import annotations
@@ -44,6 +46,7 @@ def _measure(
         max_clips=clips,
         replications=replications,
         mm_replications=0,
+        wrong_text=args.wrong_text,
         sampler=sampler,
         num_steps=steps,
     )
@@ -71,6 +74,27 @@ def _line(entry: dict) -> str:
     )
 
 
+_QUALITY = ("r_precision_top3", "fid", "gesture_accuracy")
+
+
+def _relative(entry: dict, reference: dict) -> dict[str, float]:
+    """Return ``(sampler − DDPM) / DDPM`` of the blended output's quality metrics."""
+    ours, theirs = entry["rows"]["both2hands"], reference["rows"]["both2hands"]
+    return {
+        metric: (ours[metric]["mean"] - theirs[metric]["mean"]) / abs(theirs[metric]["mean"])
+        for metric in _QUALITY
+    }
+
+
+def _relative_line(entry: dict) -> str:
+    relative = entry["relative_to_ddpm"]
+    figures = "  ".join(f"{metric} {relative[metric]:+.1%}" for metric in _QUALITY)
+    worst = max(abs(value) for value in relative.values())
+    return (
+        f"{entry['sampler'] + '-' + str(entry['num_steps']):<10s} {figures}  (largest {worst:.1%})"
+    )
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--checkpoint", type=Path, default=DEFAULT_MODEL_PATH)
@@ -85,6 +109,11 @@ def main(argv: list[str] | None = None) -> None:
         "--samplers",
         type=lambda text: [_parse_sampler(spec) for spec in text.split(",")],
         default="ddpm-1000,ddim-50,dpm-20,dpm-10",
+    )
+    parser.add_argument(
+        "--wrong-text",
+        action="store_true",
+        help="also score the wrong-text control row (a second sampling run per replication)",
     )
     parser.add_argument(
         "--out", type=Path, default=ROOT / "runs" / "eval" / "compare_samplers.json"
@@ -105,6 +134,17 @@ def main(argv: list[str] | None = None) -> None:
             if sampler != "ddpm":
                 entries.append(_measure(args, sampler, steps, *ddpm))
                 print(_line(entries[-1]))
+    reference = next((e for e in entries if e["sampler"] == "ddpm"), None)
+    if reference is not None:
+        print("against DDPM on its clips (blended output; relative difference, DDPM = 0):")
+        for entry in entries:
+            same = (entry["clips"], entry["replications"]) == (
+                reference["clips"],
+                reference["replications"],
+            )
+            if entry is not reference and same:
+                entry["relative_to_ddpm"] = _relative(entry, reference)
+                print(_relative_line(entry))
     args.out.parent.mkdir(parents=True, exist_ok=True)
     document = {
         "checkpoint": str(args.checkpoint),
