@@ -115,6 +115,12 @@ def register(commands: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--out", type=Path, default=None, help="write results.json (or the gate's or --real's JSON)"
     )
+    evaluate.add_argument(
+        "--resume",
+        action="store_true",
+        help="the protocol: read the replications an interrupted or shorter run with the same "
+        "settings kept beside --out (OUT.partial/) and compute only the rest",
+    )
     evaluate.set_defaults(handler=run)
 
 
@@ -186,6 +192,8 @@ def _check_numbers(args: argparse.Namespace) -> None:
 
 def run(args: argparse.Namespace) -> None:
     _check_numbers(args)
+    if args.resume and (args.real or args.gate):
+        raise CommandError("--resume is the protocol's; the gate and --real run in one go.")
     if args.real:
         return _real(args)
     if args.data is None:
@@ -196,6 +204,8 @@ def run(args: argparse.Namespace) -> None:
         return _gate(args)
     if args.seed != 0 or args.body_branch != "diffusion":
         raise CommandError("--seed and --body-branch are the gate's; add --gate.")
+    if args.resume and args.out is None:
+        raise CommandError("--resume: give --out; the finished replications are kept beside it.")
     from both2hands.evaluation.protocol import ProtocolConfig, run_protocol
 
     if args.checkpoint is None:
@@ -235,4 +245,5 @@ def run(args: argparse.Namespace) -> None:
         quick=args.quick,
         out=args.out,
         config=config,
+        resume=args.resume,
     )

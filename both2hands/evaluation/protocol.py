@@ -29,6 +29,7 @@ per-replication differences (``ProtocolResult.differences``).
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
@@ -611,6 +612,7 @@ def run_protocol(
     out: str | Path | None = None,
     config: ProtocolConfig | None = None,
     log: Callable[[str], None] | None = print,
+    resume: bool = False,
 ) -> ProtocolResult:
     """Return the protocol's table for a model folder on a synthetic dataset split.
 
@@ -623,22 +625,41 @@ def run_protocol(
         out: where to write ``results.json`` (atomically); None writes nothing.
         config: the other protocol settings (default: the full protocol on ``test``).
         log: where progress lines and the final table go (None: silent).
+        resume: read the replications an interrupted (or shorter) earlier run with the same
+            settings, model, data and evaluator kept beside ``out`` (``<out>.partial/``), and
+            compute only the rest. Every run with ``out`` keeps each replication there as it
+            finishes and removes them once ``out`` is written.
     """
     started = time.perf_counter()
     config = config or ProtocolConfig()
     overrides = {"sampler": sampler, "replications": replications}
     config = replace(config, **{k: v for k, v in overrides.items() if v is not None})
     config = config.quick() if quick else config
+    if resume and out is None:
+        raise ValueError("resume needs out: the finished replications are kept beside it.")
     say = log or (lambda line: None)
     context = _open(checkpoint, data_dir, evaluator_dir, config)
     config = context.config  # with the model's guidance filled in
+    sources = provenance(
+        model=checkpoint, data=data_dir, evaluator=evaluator_dir or DEFAULT_EVALUATOR_PATH
+    )
+    kept = _KeptReplications(Path(out), config, sources) if out is not None else None
     setup_seconds = time.perf_counter() - started
-    values, replication_seconds = [], []
+    values, replication_seconds, resumed = [], [], []
     for replication in range(config.replications):
         clock = time.perf_counter()
         with_multimodality = replication < config.multimodality_replications
+        earlier = kept.load(replication, with_multimodality) if kept and resume else None
+        if earlier is not None:
+            values.append(earlier["values"])
+            replication_seconds.append(earlier["seconds"])
+            resumed.append(replication)
+            say(f"replication {replication + 1}/{config.replications} read from {kept.folder}")
+            continue
         values.append(_replicate(context, replication, with_multimodality))
         replication_seconds.append(round(time.perf_counter() - clock, 1))
+        if kept is not None:
+            kept.save(replication, with_multimodality, values[-1], replication_seconds[-1])
         elapsed = time.perf_counter() - started
         say(f"replication {replication + 1}/{config.replications} done ({elapsed:.0f} s)")
     result = ProtocolResult(
@@ -658,17 +679,88 @@ def run_protocol(
             "seconds": round(time.perf_counter() - started, 1),
             "setup_seconds": round(setup_seconds, 1),
             "replication_seconds": replication_seconds,
+            "resumed_replications": resumed,
             "threads": torch.get_num_threads(),
-            "provenance": provenance(
-                model=checkpoint, data=data_dir, evaluator=evaluator_dir or DEFAULT_EVALUATOR_PATH
-            ),
+            "provenance": sources,
         },
         differences=_paired_differences(values),
     )
     say(format_table(result))
     if out is not None:
         _write_json(Path(out), result.to_json())
+        kept.remove()
     return result
+
+
+class _KeptReplications:
+    """Each finished replication's scores, kept beside ``out`` until the whole run is written.
+
+    ``<out>.partial/replication-NNN.json`` holds one replication's scores with a fingerprint of
+    everything that decides them: the settings but the replication count, and the hashes of the
+    model, data and evaluator. Replication ``k`` draws from its own seed ``(seed, k)``, so a run
+    that resumes — or asks for more replications than an earlier run made — reads the
+    replications already scored and computes only the others; a file with another fingerprint is
+    refused, never mixed in.
+    """
+
+    def __init__(self, out: Path, config: ProtocolConfig, sources: dict[str, Any]) -> None:
+        self.folder = out.with_name(out.name + ".partial")
+        settings = {
+            key: value
+            for key, value in asdict(config).items()
+            if key not in ("replications", "mm_replications")
+        }
+        identity = {"config": settings, "sources": {k: v for k, v in sources.items()}}
+        for entry in identity["sources"].values():
+            if isinstance(entry, dict):
+                entry.pop("path", None)  # the same files elsewhere are the same run
+        text = json.dumps(identity, sort_keys=True, default=str)
+        self.fingerprint = hashlib.sha256(text.encode()).hexdigest()
+
+    def _path(self, replication: int) -> Path:
+        return self.folder / f"replication-{replication:03d}.json"
+
+    def load(self, replication: int, with_multimodality: bool) -> dict[str, Any] | None:
+        path = self._path(replication)
+        if not path.is_file():
+            return None
+        try:
+            document = json.loads(path.read_text())
+            fingerprint = document["fingerprint"]
+            multimodality = document["with_multimodality"]
+            if not isinstance(document["values"], dict) or document["seconds"] is None:
+                raise TypeError("no scores")
+        except (OSError, ValueError, KeyError, TypeError) as error:
+            raise ValueError(
+                f"{path}: not a kept replication ({error}); remove it or run without resume."
+            ) from None
+        if fingerprint != self.fingerprint or multimodality != with_multimodality:
+            raise ValueError(
+                f"{path}: this replication was scored with other settings, model, data or "
+                "evaluator; remove that folder or run without resume."
+            )
+        return document
+
+    def save(
+        self, replication: int, with_multimodality: bool, values: dict, seconds: float
+    ) -> None:
+        document = {
+            "fingerprint": self.fingerprint,
+            "replication": replication,
+            "with_multimodality": with_multimodality,
+            "seconds": seconds,
+            "values": values,
+        }
+        self.folder.mkdir(parents=True, exist_ok=True)
+        _write_json(self._path(replication), document)
+
+    def remove(self) -> None:
+        for path in self.folder.glob("replication-*.json"):
+            path.unlink()
+        for path in self.folder.glob(".replication-*"):
+            path.unlink()
+        if self.folder.is_dir() and not any(self.folder.iterdir()):
+            self.folder.rmdir()
 
 
 def _write_json(path: Path, document: dict[str, Any]) -> None:

@@ -192,3 +192,76 @@ def test_cli_sets_the_size_of_multimodality(
     assert "--mm-samples must be at least 2" in error and error.count("\n") == 1
     assert main([*bad, "--mm-conditions", "0"]) == 2
     assert "--mm-conditions must be at least 1" in capsys.readouterr().err
+
+
+def test_an_interrupted_run_resumes_from_its_kept_replications(
+    result, tiny_model, tiny_dataset, tiny_evaluator, tmp_path, monkeypatch
+) -> None:
+    from both2hands.evaluation import protocol
+
+    _, document, _ = result
+    out = tmp_path / "results.json"
+    real_replicate = protocol._replicate
+
+    def interrupted(context, replication, with_multimodality):
+        if replication == 1:
+            raise KeyboardInterrupt
+        return real_replicate(context, replication, with_multimodality)
+
+    monkeypatch.setattr(protocol, "_replicate", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        run_protocol(tiny_model, tiny_dataset, tiny_evaluator, "ddim", 2, out=out, config=CONFIG)
+    kept = tmp_path / "results.json.partial"
+    assert [path.name for path in kept.iterdir()] == ["replication-000.json"]
+    assert not out.exists()
+
+    monkeypatch.setattr(protocol, "_replicate", real_replicate)
+    lines: list[str] = []
+    resumed = run_protocol(
+        tiny_model, tiny_dataset, tiny_evaluator, "ddim", 2, out=out, config=CONFIG,
+        log=lines.append, resume=True,
+    )  # fmt: skip
+    assert lines[0] == f"replication 1/2 read from {kept}"
+    assert lines[1].startswith("replication 2/2 done")
+    # The same seeds per replication: the same table as the uninterrupted run's.
+    assert json.loads(json.dumps(resumed.rows)) == document["rows"]
+    assert resumed.info["resumed_replications"] == [0]
+    assert not kept.exists()  # removed once results.json is written
+    assert json.loads(out.read_text())["rows"] == document["rows"]
+
+
+def test_resume_refuses_replications_of_other_settings(
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path, monkeypatch
+) -> None:
+    from dataclasses import replace
+
+    from both2hands.evaluation import protocol
+
+    out = tmp_path / "results.json"
+    config = replace(CONFIG, replications=1, mm_replications=0, wrong_text=False)
+    monkeypatch.setattr(protocol._KeptReplications, "remove", lambda self: None)  # keep them
+    run_protocol(tiny_model, tiny_dataset, tiny_evaluator, "ddim", out=out, config=config, log=None)
+    other = replace(config, num_steps=3)
+    with pytest.raises(ValueError, match="replication-000.json: this replication was scored with"):
+        run_protocol(
+            tiny_model, tiny_dataset, tiny_evaluator, "ddim", out=out, config=other, log=None,
+            resume=True,
+        )  # fmt: skip
+    with pytest.raises(ValueError, match="resume needs out"):
+        run_protocol(tiny_model, tiny_dataset, tiny_evaluator, config=config, resume=True)
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--resume"], "--resume: give --out"),
+        (["--resume", "--gate", "--out", "x.json"], "--resume is the protocol's"),
+    ],
+)
+def test_resume_on_the_command_line_needs_the_protocol_and_out(
+    extra, message, tmp_path, capsys
+) -> None:
+    code = main(["evaluate", "--data", str(tmp_path / "none"), *extra])
+    assert code == 2
+    assert message in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
