@@ -300,17 +300,25 @@ class HandDenoiser(nn.Module):
         return output
 
     def _smooth(self, output: torch.Tensor, padding_mask: torch.Tensor | None) -> torch.Tensor:
-        """Return ``output`` ``(batch, frames, joints, 9)`` through the temporal convolution; the
-        sequence's ends and its padding repeat the nearest real frame, so nothing leaks in."""
-        _, frames, joints, features = output.shape
+        """Return ``output`` ``(batch, frames, joints, 9)`` through the temporal convolution.
+
+        Beyond each end of the sequence (its first frame, its last real frame before any
+        padding) the convolution reads the sequence mirrored about that end frame, so nothing
+        leaks in from padding. Mirroring, not repeating the end frame: a frame-to-frame
+        alternation, which the binomial kernel cancels inside the sequence, is then cancelled at
+        the ends too; repeated end frames let half of it through there, a jump on the first and
+        the last frame of every generated clip.
+        """
+        batch, frames, joints, features = output.shape
+        half = self.config.output_smoothing // 2
+        last = torch.full((batch,), frames - 1, device=output.device)
         if padding_mask is not None:
             last = (~padding_mask).sum(1).clamp_min(1) - 1  # (batch,) last real frame
-            index = torch.minimum(torch.arange(frames, device=output.device), last[:, None])
-            output = output.gather(1, index[:, :, None, None].expand_as(output))
-        half = self.config.output_smoothing // 2
-        series = rearrange(output, "b t j f -> b (j f) t")
-        series = nn.functional.pad(series, (half, half), mode="replicate")
-        smoothed = self.output_smoothing(series)
+        reach = torch.arange(-half, frames + half, device=output.device).abs()  # mirrored start
+        index = torch.where(reach > last[:, None], 2 * last[:, None] - reach, reach)
+        index = index.clamp(min=0).minimum(last[:, None])  # sequences shorter than the kernel
+        extended = output.gather(1, index[:, :, None, None].expand(-1, -1, joints, features))
+        smoothed = self.output_smoothing(rearrange(extended, "b t j f -> b (j f) t"))
         return rearrange(smoothed, "b (j f) t -> b t j f", j=joints, f=features)
 
     def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:

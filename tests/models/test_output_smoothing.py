@@ -42,3 +42,22 @@ def test_smoothed_denoiser_output_ignores_what_padding_holds():
     torch.testing.assert_close(a[:, :7], b[:, :7])
     with pytest.raises(ValueError, match="output_smoothing must be 0 or an odd kernel size"):
         DenoiserConfig(output_smoothing=2)
+
+
+@pytest.mark.parametrize("real_frames", [10, 7, 2, 1])
+def test_an_alternation_is_cancelled_at_the_ends_too(real_frames):
+    """Frame-to-frame alternation around a mean comes out as the mean on every real frame,
+    the first and the last included (repeating the end frame let half of it through there)."""
+    model = HandDenoiser(
+        DenoiserConfig(text_dim=8, hand_tokens=True, frames_per_token=2, output_smoothing=3, **TINY)
+    ).eval()
+    mean = torch.randn(1, 1, 30, 9)
+    sign = torch.tensor([1.0, -1.0] * 5)[None, :, None, None]
+    output = mean + 0.7 * sign  # (1, 10, 30, 9)
+    padding = torch.arange(10)[None] >= real_frames
+    with torch.no_grad():
+        smoothed = model._smooth(output, padding if real_frames < 10 else None)
+    if real_frames == 1:  # nothing to cancel against: the one frame stays
+        torch.testing.assert_close(smoothed[:, :1], output[:, :1])
+    else:
+        torch.testing.assert_close(smoothed[:, :real_frames], mean.expand(1, real_frames, 30, 9))
