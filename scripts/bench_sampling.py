@@ -5,10 +5,11 @@ window of that model's length (``model.window``) at batch 1, times
   paper:  both branches x 1000 DDPM steps, then 3 blending passes;
   ddim:   both branches x 50 DDIM steps, then 3 blending passes;
   dpm:    both branches x 20 DPM-Solver++ steps, then 3 blending passes;
+  fast:   the same with ``--fast-steps`` DPM-Solver++ steps (with ``--fast-steps`` other than 20);
 all in one run, with each one's speedup over the paper procedure. The last line reads
-`speedup_vs_paper=<ratio> paper_size_speedup=<ratio>`: the DPM-Solver++ path's speedup on the
-CPU default model (the last of ``--configs``) and at the paper's size (the first of
-``--configs``).
+`speedup_vs_paper=<ratio> paper_size_speedup=<ratio>`: the fast path's speedup (DPM-Solver++ at
+``--fast-steps``, default 20) on the CPU default model (the last of ``--configs``) and at the
+paper's size (the first of ``--configs``).
 
 The text branch reads "make a fist" encoded as the pipeline encodes it
 (``HandDenoiser.encode_text``: sentence embedding, plus word tokens for a denoiser with
@@ -16,7 +17,7 @@ The text branch reads "make a fist" encoded as the pipeline encodes it
 paper's CLIP ViT-L/14), by a random open_clip tower of the same width (``tiny-clip``: CLIP's
 tokenizer, so the same tokens). Encoding is not timed.
 
-Usage: python scripts/bench_sampling.py [--paper-steps 1000] [--device cpu]
+Usage: python scripts/bench_sampling.py [--paper-steps 1000] [--fast-steps 20] [--device cpu]
     [--configs paper default]   # names in configs/both2hands or YAML files with a model: section
 """
 
@@ -103,6 +104,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--paper-steps", type=int, default=1000, help="DDPM steps of the paper procedure"
     )
+    parser.add_argument(
+        "--fast-steps", type=int, default=20, help="DPM-Solver++ steps of the fast path"
+    )
     parser.add_argument("--device", default="cpu")
     parser.add_argument(
         "--configs",
@@ -113,6 +117,10 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
 
     procedures = [("paper", "ddpm", args.paper_steps), ("ddim", "ddim", 50), ("dpm", "dpm", 20)]
+    fast = "dpm"
+    if args.fast_steps != 20:
+        procedures.append(("fast", "dpm", args.fast_steps))
+        fast = "fast"
     print(f"device {args.device}, {torch.get_num_threads()} threads, batch 1, one window")
     speedups = []
     for size in args.configs:
@@ -141,7 +149,7 @@ def main(argv: list[str] | None = None) -> None:
             print(
                 f"  {name:5s} ({sampler}-{steps}, 2 branches + 3 blends): {seconds[name]:8.3f} s/sample  x{ratio:.1f}"
             )
-        speedups.append(seconds["paper"] / seconds["dpm"])
+        speedups.append(seconds["paper"] / seconds[fast])
     print(f"speedup_vs_paper={speedups[-1]:.1f} paper_size_speedup={speedups[0]:.1f}")
 
 

@@ -104,6 +104,17 @@ def test_bench_sampling_feeds_each_text_denoiser_its_own_input(
     assert len(lines) == 10
 
 
+def test_bench_sampling_fast_path_steps_set_the_last_line(load_script, capsys, tmp_path) -> None:
+    sentence = _write_model_yaml(tmp_path / "sentence.yaml", {}, {"name": "clip-vit-l-14"})
+    load_script("bench_sampling").main(
+        ["--paper-steps", "3", "--fast-steps", "2", "--configs", str(sentence)]
+    )
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[5].split("(")[1].split(",")[0] == "dpm-2"  # the fast path's row
+    fast = lines[5].rsplit("x", 1)[1]
+    assert lines[-1] == f"speedup_vs_paper={fast} paper_size_speedup={fast}"
+
+
 def test_bench_synthetic_times_the_dataset_and_prints_its_statistics(load_script, capsys) -> None:
     load_script("bench_synthetic").main(
         ["--clips", "3", "--min-frames", "20", "--max-frames", "30", "--stats"]
