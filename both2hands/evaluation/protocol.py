@@ -710,10 +710,14 @@ class _KeptReplications:
             for key, value in asdict(config).items()
             if key not in ("replications", "mm_replications")
         }
-        identity = {"config": settings, "sources": {k: v for k, v in sources.items()}}
-        for entry in identity["sources"].values():
-            if isinstance(entry, dict):
-                entry.pop("path", None)  # the same files elsewhere are the same run
+        # Without the paths: the same files elsewhere are the same run.
+        files = {
+            name: {k: v for k, v in entry.items() if k != "path"}
+            if isinstance(entry, dict)
+            else entry
+            for name, entry in sources.items()
+        }
+        identity = {"config": settings, "sources": files}
         text = json.dumps(identity, sort_keys=True, default=str)
         self.fingerprint = hashlib.sha256(text.encode()).hexdigest()
 

@@ -47,6 +47,7 @@ def test_results_json_has_every_row_and_metric(result) -> None:
     traced = document["provenance"]  # what the figures were computed on, by SHA-256
     assert {"model", "data", "evaluator"} <= set(traced)
     assert traced["model"]["sha256"] == folder_digest(document["checkpoint"])
+    assert traced["model"]["path"] == document["checkpoint"]
     assert traced["data"]["generator_version"] is not None
 
 
