@@ -59,6 +59,7 @@ def _measure(
         "replications": replications,
         "seconds_per_replication": sum(seconds) / len(seconds),
         "rows": result.rows,
+        "provenance": result.info["provenance"],
     }
 
 

@@ -25,6 +25,9 @@ def test_each_sampler_is_the_protocol_on_its_clips(
         ("dpm", 2, 32, 1),  # DPM again on DDPM's clips and replications
     ]
     assert all(entry["seconds_per_replication"] > 0 for entry in entries)
+    assert (
+        entries[0]["provenance"]["model"]["sha256"] == entries[2]["provenance"]["model"]["sha256"]
+    )
     config = ProtocolConfig(
         max_clips=32, replications=1, mm_replications=0, num_steps=2, wrong_text=False
     )
