@@ -37,7 +37,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.colors import to_rgb, to_rgba
 from matplotlib.figure import Figure
-from matplotlib.gridspec import GridSpec
+from matplotlib.gridspec import GridSpec, SubplotSpec
 from matplotlib.lines import Line2D
 from matplotlib.markers import MarkerStyle
 from matplotlib.patches import Polygon
@@ -314,6 +314,7 @@ class _Cell:
 
     def __init__(self, scene: _Scene, body: Axes, right_hand: Axes, left_hand: Axes) -> None:
         self.scene = scene
+        self.panes = (body, right_hand, left_hand)
         _clean(body)
         body.set_xlim(*scene.body_limits[:2])
         body.set_ylim(*scene.body_limits[2:])
@@ -850,12 +851,34 @@ def render_strip(
         _check_motion(motion)
     skeleton = skeleton or Skeleton.default()
     columns = min(num_frames, max(m.num_frames for m in motions))
-    rows = len(motions)
-    cell_width, cell_height, header, footer = 3.0, 4.0, 0.35, 0.25
-    height = rows * (cell_height + header) + footer
-    figure = Figure(
-        figsize=(columns * cell_width, height), dpi=dpi or _STRIP_DPI, facecolor="white"
-    )
+    figure, outer = _strip_layout(len(motions), columns, dpi or _STRIP_DPI)
+    cells, specs = [], []
+    for row, motion in enumerate(motions):
+        frames = np.unique(np.linspace(0, motion.num_frames - 1, columns).round().astype(int))
+        specs.append([_strip_cell_specs(outer, row, column) for column in range(frames.size)])
+        # One cell per row: its panes move from column to column (_paint_strip).
+        panes = [figure.add_subplot(spec) for spec in specs[row][0]]
+        cells.append(_Cell(_scene(motion, skeleton, frames), *panes))
+        if titles is not None and titles[row]:
+            top = outer[row, 0].get_position(figure).y1
+            header = _STRIP_HEADER / figure.get_figheight()
+            figure.text(0.005, top + 0.1 * header, titles[row], fontsize=9, va="bottom")
+    _finger_legend(figure, 0.15 * _STRIP_FOOTER / figure.get_figheight())
+    pixels = _paint_strip(figure, cells, specs)
+    with _atomic_path(out) as temporary:
+        Image.fromarray(pixels[..., :3]).save(temporary, format="png")
+    return out
+
+
+_STRIP_CELL = (3.0, 4.0)  # inches per frame: width, height
+_STRIP_HEADER, _STRIP_FOOTER = 0.35, 0.25  # inches above each row (its title), below the strip
+
+
+def _strip_layout(rows: int, columns: int, dpi: float) -> tuple[Figure, GridSpec]:
+    """Return a strip's figure and its ``rows`` × ``columns`` grid of cells."""
+    cell_width, cell_height = _STRIP_CELL
+    height = rows * (cell_height + _STRIP_HEADER) + _STRIP_FOOTER
+    figure = Figure(figsize=(columns * cell_width, height), dpi=dpi, facecolor="white")
     FigureCanvasAgg(figure)
     outer = GridSpec(
         rows,
@@ -863,29 +886,45 @@ def render_strip(
         figure=figure,
         left=0.005,
         right=0.995,
-        top=1 - header / height,
-        bottom=footer / height,
-        hspace=header / cell_height,
+        top=1 - _STRIP_HEADER / height,
+        bottom=_STRIP_FOOTER / height,
+        hspace=_STRIP_HEADER / cell_height,
         wspace=0.03,
     )
-    for row, motion in enumerate(motions):
-        frames = np.unique(np.linspace(0, motion.num_frames - 1, columns).round().astype(int))
-        scene = _scene(motion, skeleton, frames)
-        for column in range(frames.size):
-            inner = outer[row, column].subgridspec(
-                2, 2, height_ratios=(1.6, 1.0), hspace=0.03, wspace=0.03
-            )
-            cell = _Cell(
-                scene,
-                figure.add_subplot(inner[0, :]),
-                figure.add_subplot(inner[1, 0]),
-                figure.add_subplot(inner[1, 1]),
-            )
-            cell.show(column)
-        if titles is not None and titles[row]:
-            top = outer[row, 0].get_position(figure).y1
-            figure.text(0.005, top + 0.1 * header / height, titles[row], fontsize=9, va="bottom")
-    _finger_legend(figure, 0.15 * footer / height)
-    with _atomic_path(out) as temporary:
-        figure.savefig(temporary, format="png", dpi=dpi or _STRIP_DPI)
-    return out
+    return figure, outer
+
+
+def _strip_cell_specs(outer: GridSpec, row: int, column: int) -> tuple[SubplotSpec, ...]:
+    """Return where the body, right-hand and left-hand panes of one strip cell go."""
+    inner = outer[row, column].subgridspec(2, 2, height_ratios=(1.6, 1.0), hspace=0.03, wspace=0.03)
+    return inner[0, :], inner[1, 0], inner[1, 1]
+
+
+def _paint_strip(
+    figure: Figure, cells: Sequence[_Cell], specs: Sequence[Sequence[tuple[SubplotSpec, ...]]]
+) -> np.ndarray:
+    """Return the strip's pixels ``(height, width, 4)``: each row's frames painted in its cells.
+
+    The figure is drawn once without the moving artists, each row's panes in its first column.
+    Then the panes move from column to column (``specs[row][column]``): each column draws only
+    the panes' still parts and paints the frame's moving parts on top (``_Painter``, the clock
+    stamped, as in an animation). Creating panes for every frame was most of a strip's time;
+    what differs from drawing every cell in full is what differs in an animation's frames
+    (``_blit_frames``).
+    """
+    for cell in cells:
+        for artist in (*cell.moving_artists(), cell.clock):
+            artist.set_animated(True)
+    canvas = figure.canvas
+    canvas.draw()
+    renderer = canvas.get_renderer()
+    pixels = np.asarray(canvas.buffer_rgba())
+    for cell, row_specs in zip(cells, specs, strict=True):
+        for column, cell_specs in enumerate(row_specs):
+            if column:
+                for pane, spec in zip(cell.panes, cell_specs, strict=True):
+                    pane.set_position(spec.get_position(figure))
+                    pane.draw(renderer)
+            _Painter(cell, renderer).paint(cell.frame_data(column))
+            _TextStamp(cell.clock, figure).draw(pixels, cell.clock_label(column))
+    return pixels

@@ -100,12 +100,12 @@ def test_failure_keeps_an_existing_output_unchanged(tiny, tmp_path, monkeypatch)
     out = tmp_path / "strip.png"
     out.write_bytes(b"old preview")
 
-    def failing_savefig(self, fname, **kwargs):
-        with open(fname, "wb") as file:
+    def failing_save(self, fp, format=None, **kwargs):
+        with open(fp, "wb") as file:
             file.write(b"half a png")
         raise OSError("interrupted")
 
-    monkeypatch.setattr(render.Figure, "savefig", failing_savefig)
+    monkeypatch.setattr(render.Image.Image, "save", failing_save)
     with pytest.raises(OSError, match="interrupted"):
         render_motion(tiny, out, dpi=DPI)
     assert out.read_bytes() == b"old preview"

@@ -84,3 +84,40 @@ def test_clock_stamp_matches_matplotlib_text_position_and_colour(scene) -> None:
         centre_reference = (grid[axis] * ink_reference).sum() / ink_reference.sum()
         centre_stamped = (grid[axis] * ink_stamped).sum() / ink_stamped.sum()
         assert abs(centre_reference - centre_stamped) < 1.5
+
+
+def _full_strip(motions, columns: int) -> np.ndarray:
+    """Return a strip drawn the slow way: a cell of three panes per frame, every artist drawn."""
+    figure, outer = render._strip_layout(len(motions), columns, DPI)
+    for row, motion in enumerate(motions):
+        frames = np.unique(np.linspace(0, motion.num_frames - 1, columns).round().astype(int))
+        scene = render._scene(motion, Skeleton.default(), frames)
+        for column in range(frames.size):
+            specs = render._strip_cell_specs(outer, row, column)
+            cell = render._Cell(scene, *[figure.add_subplot(spec) for spec in specs])
+            cell.show(column)
+    render._finger_legend(figure, 0.15 * render._STRIP_FOOTER / figure.get_figheight())
+    figure.canvas.draw()
+    return np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float)
+
+
+def test_strip_matches_every_cell_drawn_in_full(tmp_path) -> None:
+    # Two rows, the second shorter than the strip (fewer columns), so panes move across rows too.
+    motions = [demo_motion(num_frames=40), demo_motion(num_frames=4)]
+    reference = _full_strip(motions, 6)
+    out = render.render_strip(motions, tmp_path / "strip.png", dpi=DPI)
+    with Image.open(out) as image:
+        strip = np.asarray(image.convert("RGB"), dtype=float)
+    assert strip.shape == reference.shape
+    difference = np.abs(strip - reference).max(axis=-1)
+    # As for animation frames: the clock's glyphs, marker snapping and crossings differ slightly,
+    # and every column alike (the panes are drawn where each column's own would be).
+    width = strip.shape[1] // 6
+    for column in range(6):
+        part = difference[:, column * width : (column + 1) * width]
+        assert part.mean() < 0.6
+        assert (part > 16).mean() < 0.008
+        assert (part > 96).mean() < 0.003
+    # The columns show different frames, so the comparison can fail.
+    first, last = strip[:, :width], strip[:, 5 * width : 6 * width]
+    assert np.abs(first - last).mean() > 10 * difference[:, :width].mean()
