@@ -720,9 +720,25 @@ class _Painter:
         )
 
     def _patch_step(self, patch: Polygon):
+        # The graphics context set as Patch.draw sets it (alpha forced before the edge colour).
+        linear, shift = self._affine(patch)
+        gc = self.renderer.new_gc()
+        gc.set_linewidth(patch.get_linewidth())
+        gc.set_capstyle(patch.get_capstyle())
+        gc.set_joinstyle(patch.get_joinstyle())
+        gc.set_antialiased(patch.get_antialiased())
+        gc.set_clip_rectangle(patch.get_clip_box())
+        gc.set_alpha(patch.get_alpha())
+        gc.set_foreground(patch.get_edgecolor(), isRGBA=True)
+        face = patch.get_facecolor()
+        identity = IdentityTransform()
+
         def step(points: np.ndarray) -> None:
-            patch.set_xy(points)
-            patch.draw(self.renderer)
+            pixels = points @ linear + shift
+            vertices = np.concatenate((pixels, pixels[:1]))
+            codes = np.full(len(vertices), MplPath.LINETO, dtype=np.uint8)
+            codes[0], codes[-1] = MplPath.MOVETO, MplPath.CLOSEPOLY
+            self.renderer.draw_path(gc, MplPath(vertices, codes), identity, face)
 
         return step
 

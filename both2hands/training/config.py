@@ -90,6 +90,11 @@ def _check_non_negative(**values: float) -> None:
             raise ValueError(f"{name} must be non-negative, got {value}.")
 
 
+def _check_norm(section: str, norm: str) -> None:
+    if norm not in ("l1", "l2"):
+        raise ValueError(f"{section}.temporal_norm must be 'l1' or 'l2', got {norm!r}.")
+
+
 def _check_temporal(section: str, velocity: float, acceleration: float) -> None:
     if velocity < 0 or acceleration < 0:
         raise ValueError(
@@ -115,8 +120,12 @@ class BlendLossConfig:
     truth's (``ground_truth`` mode; 0: none)."""
     acceleration_loss: float = 0.0
     """Weight of the same on second differences (0: none)."""
+    temporal_norm: str = "l1"
+    """``l1``: the velocity and acceleration terms take absolute errors; ``l2``: squared ones
+    (MDM's form)."""
 
     def __post_init__(self) -> None:
+        _check_norm("blend_loss", self.temporal_norm)
         if self.mode not in ("paper", "ground_truth"):
             raise ValueError(
                 f"blend_loss.mode must be 'paper' or 'ground_truth', got {self.mode!r}."
@@ -148,9 +157,14 @@ class Stage1Config:
     signal fraction of its noised input raised to this power: 0 weights every timestep alike;
     larger values keep the terms to the low-noise steps, where the motion is already decided, and
     away from the noisy ones, where an L1 penalty on differences favours a still hand."""
+    temporal_norm: str = "l1"
+    """``l1``: the velocity and acceleration terms take absolute errors (a total-variation
+    penalty, which favours held poses joined by steps); ``l2``: squared ones (MDM's form), which
+    charge small changes little and large ones much."""
 
     def __post_init__(self) -> None:
         _check_temporal("stage1", self.velocity_loss, self.acceleration_loss)
+        _check_norm("stage1", self.temporal_norm)
         if self.temporal_signal_power < 0:
             raise ValueError(
                 "stage1.temporal_signal_power must be non-negative, got "

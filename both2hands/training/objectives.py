@@ -21,6 +21,7 @@ from both2hands.training.config import BlendLossConfig
 from both2hands.training.data import FeatureBatch
 
 __all__ = [
+    "TEMPORAL_NORMS",
     "NoiseDraw",
     "Stage1Objective",
     "Stage2Objective",
@@ -31,19 +32,27 @@ __all__ = [
 ]
 
 
+TEMPORAL_NORMS = ("l1", "l2")
+"""How the velocity and acceleration terms measure an error: ``l1`` its absolute value, ``l2`` its
+square (MDM's geometric losses)."""
+
+
 def masked_l1(
     prediction: torch.Tensor,
     target: torch.Tensor,
     padding: torch.Tensor,
     sample_weight: torch.Tensor | None = None,
+    norm: str = "l1",
 ) -> torch.Tensor:
     """Return the mean absolute error over real frames; ``padding`` ``(batch, frames)`` is True at padding.
 
     With ``sample_weight`` ``(batch,)`` each sample's errors are scaled by its weight before the
-    mean (which still divides by the number of real entries).
+    mean (which still divides by the number of real entries). ``norm="l2"``: the mean squared
+    error instead.
     """
     valid = (~padding).to(prediction.dtype)[:, :, None, None]
-    error = (prediction - target).abs() * valid
+    difference = prediction - target
+    error = (difference.square() if norm == "l2" else difference.abs()) * valid
     if sample_weight is not None:
         error = error * sample_weight.to(error.dtype)[:, None, None, None]
     return error.sum() / (valid.sum() * prediction.shape[2] * prediction.shape[3]).clamp_min(1.0)
@@ -55,19 +64,20 @@ def masked_difference_l1(
     padding: torch.Tensor,
     order: int,
     sample_weight: torch.Tensor | None = None,
+    norm: str = "l1",
 ) -> torch.Tensor:
     """Return the mean absolute error of ``order``-th differences over the frame axis.
 
     ``prediction`` and ``target`` are ``(batch, frames, joints, 9)``; a difference counts only
     where all the frames it spans are real (``padding`` ``(batch, frames)`` True at padding);
-    ``sample_weight`` as in ``masked_l1``.
+    ``sample_weight`` and ``norm`` as in ``masked_l1``.
     """
     real = ~padding
     for _ in range(order):
         prediction = prediction[:, 1:] - prediction[:, :-1]
         target = target[:, 1:] - target[:, :-1]
         real = real[:, 1:] & real[:, :-1]
-    return masked_l1(prediction, target, ~real, sample_weight)
+    return masked_l1(prediction, target, ~real, sample_weight, norm)
 
 
 def temporal_l1(
@@ -77,12 +87,15 @@ def temporal_l1(
     velocity: float,
     acceleration: float,
     sample_weight: torch.Tensor | None = None,
+    norm: str = "l1",
 ) -> torch.Tensor | None:
     """Return ``velocity`` × the first-difference L1 + ``acceleration`` × the second-difference
     L1 of ``prediction`` against ``target``, or None when both weights are 0; ``sample_weight``
-    as in ``masked_l1``."""
+    and ``norm`` (``l2``: squared errors) as in ``masked_l1``."""
+    if norm not in TEMPORAL_NORMS:
+        raise ValueError(f"norm must be one of {', '.join(TEMPORAL_NORMS)}, got {norm!r}.")
     terms = [
-        weight * masked_difference_l1(prediction, target, padding, order, sample_weight)
+        weight * masked_difference_l1(prediction, target, padding, order, sample_weight, norm)
         for order, weight in ((1, velocity), (2, acceleration))
         if weight
     ]
@@ -164,6 +177,7 @@ class Stage1Objective(nn.Module):
         velocity_loss: float = 0.0,
         acceleration_loss: float = 0.0,
         temporal_signal_power: float = 0.0,
+        temporal_norm: str = "l1",
     ) -> None:
         super().__init__()
         if summary_loss and not text_denoiser.config.summary_head:
@@ -174,6 +188,7 @@ class Stage1Objective(nn.Module):
         self.summary_loss = summary_loss
         self.temporal = (velocity_loss, acceleration_loss)
         self.temporal_signal_power = temporal_signal_power
+        self.temporal_norm = temporal_norm
 
     def _temporal_weight(self, timesteps: torch.Tensor) -> torch.Tensor | None:
         """Return ``ᾱ_t ** temporal_signal_power`` per sample, or None for uniform weights."""
@@ -193,7 +208,14 @@ class Stage1Objective(nn.Module):
         loss_text = masked_l1(hands_local, batch.hands_local, batch.padding)
         losses = {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
         temporal = [
-            temporal_l1(hands, target, batch.padding, *self.temporal, self._temporal_weight(t))
+            temporal_l1(
+                hands,
+                target,
+                batch.padding,
+                *self.temporal,
+                self._temporal_weight(t),
+                self.temporal_norm,
+            )
             for hands, target, t in (
                 (hands_body, batch.hands_global, draw.timesteps_body),
                 (hands_local, batch.hands_local, draw.timesteps_text),
@@ -282,6 +304,7 @@ class Stage2Objective(nn.Module):
             batch.padding,
             self.loss_config.velocity_loss,
             self.loss_config.acceleration_loss,
+            norm=self.loss_config.temporal_norm,
         )
         if self.loss_config.mode == "paper":
             loss = self.loss_config.w_body * to_body + self.loss_config.w_text * to_text

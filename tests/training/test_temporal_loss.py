@@ -78,3 +78,25 @@ def test_signal_power_weights_by_the_noise_level():
     assert uniform._temporal_weight(timesteps) is None
     with pytest.raises(ValueError, match="stage1.temporal_signal_power"):
         Stage1Config(temporal_signal_power=-1.0)
+
+
+def test_l2_norm_squares_each_difference_error() -> None:
+    # Hand-computed: first differences of a zigzag 0, 2, 0, 2 are +2, -2, +2 against a still
+    # target: L1 mean 2, squared mean 4; second differences -4, +4: L1 4, squared 16.
+    zigzag = torch.tensor([0.0, 2.0, 0.0, 2.0]).reshape(1, 4, 1, 1)
+    still = torch.zeros_like(zigzag)
+    none = torch.zeros(1, 4, dtype=torch.bool)
+    assert masked_difference_l1(zigzag, still, none, 1, norm="l2").item() == pytest.approx(4.0)
+    assert masked_difference_l1(zigzag, still, none, 2, norm="l2").item() == pytest.approx(16.0)
+    assert temporal_l1(zigzag, still, none, 1.0, 0.5, norm="l2").item() == pytest.approx(4 + 8)
+    # A slow ramp costs little and a step much under l2; l1 charges both the same total change.
+    ramp = torch.linspace(0.0, 1.0, 11).reshape(1, 11, 1, 1)
+    step = (torch.arange(11) >= 5).float().reshape(1, 11, 1, 1)
+    flat = torch.zeros_like(ramp)
+    pad = torch.zeros(1, 11, dtype=torch.bool)
+    l1 = [masked_difference_l1(x, flat, pad, 1).item() for x in (ramp, step)]
+    l2 = [masked_difference_l1(x, flat, pad, 1, norm="l2").item() for x in (ramp, step)]
+    assert l1[0] == pytest.approx(l1[1])
+    assert l2[1] == pytest.approx(10 * l2[0])
+    with pytest.raises(ValueError, match="norm"):
+        temporal_l1(zigzag, still, none, 1.0, 0.0, norm="l3")
