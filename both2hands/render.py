@@ -587,7 +587,9 @@ class _Painter:
     An artist's own ``draw`` spends far more in Python (a ``Path`` object per line segment,
     property look-ups, transform stacks) than Agg spends rasterising it. The painter reads each
     artist's style once; per frame it maps the frame's points through the pane's fixed data-to-pixel
-    affine and hands Agg one path per colour and width (line collections) or per colour (markers).
+    affine and hands Agg one path per colour and width (line collections), one marker call per
+    colour (the head and wrist dots), one path collection (the joints' scatter) and one filled
+    path (the palm).
     What changes against an artist's own draw: within a line collection, segments of one style are
     painted together, in the order each style first appears, so where bones of two colours cross
     the other one may be on top.
