@@ -18,6 +18,7 @@ beside the target and renamed into place, so a failure never leaves a partial fi
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import shutil
@@ -551,6 +552,12 @@ def _movie_writer(suffix: str, fps: float) -> AbstractMovieWriter:
     return _Mp4Writer(fps=fps, codec="h264", extra_args=["-preset", "veryfast", "-crf", "23"])
 
 
+@functools.lru_cache(maxsize=8)
+def _truetype(path: str, size: float) -> ImageFont.FreeTypeFont:
+    """Return the font file at ``path`` loaded at ``size`` pixels, read once per process."""
+    return ImageFont.truetype(path, size)
+
+
 class _TextStamp:
     """Draws the text of a matplotlib ``Text`` artist with PIL, straight onto canvas pixels.
 
@@ -561,7 +568,7 @@ class _TextStamp:
 
     def __init__(self, text: Text, figure: Figure) -> None:
         size = text.get_fontsize() * figure.dpi / 72
-        self.font = ImageFont.truetype(font_manager.findfont(text.get_fontproperties()), size)
+        self.font = _truetype(font_manager.findfont(text.get_fontproperties()), size)
         x, y = text.get_transform().transform(text.get_position())
         self.origin = (round(x), round(figure.bbox.height - y))
         self.colour = np.array(to_rgb(text.get_color())) * 255

@@ -17,6 +17,7 @@ from both2hands.config import ConfigError, check_guidance, check_positive, load_
 __all__ = [
     "MAX_SEED",
     "STAGE2_FIELDS",
+    "TEMPORAL_NORMS",
     "BlendLossConfig",
     "DataConfig",
     "OptimConfig",
@@ -90,9 +91,16 @@ def _check_non_negative(**values: float) -> None:
             raise ValueError(f"{name} must be non-negative, got {value}.")
 
 
+TEMPORAL_NORMS = ("l1", "l2")
+"""How the velocity and acceleration terms measure an error: ``l1`` its absolute value, ``l2`` its
+square (MDM's geometric losses)."""
+
+
 def _check_norm(section: str, norm: str) -> None:
-    if norm not in ("l1", "l2"):
-        raise ValueError(f"{section}.temporal_norm must be 'l1' or 'l2', got {norm!r}.")
+    if norm not in TEMPORAL_NORMS:
+        raise ValueError(
+            f"{section}.temporal_norm must be one of {', '.join(TEMPORAL_NORMS)}, got {norm!r}."
+        )
 
 
 def _check_temporal(section: str, velocity: float, acceleration: float) -> None:

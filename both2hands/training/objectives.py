@@ -17,7 +17,7 @@ from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
 from both2hands.projection import project_normalized
-from both2hands.training.config import BlendLossConfig
+from both2hands.training.config import TEMPORAL_NORMS, BlendLossConfig
 from both2hands.training.data import FeatureBatch
 
 __all__ = [
@@ -30,11 +30,6 @@ __all__ = [
     "summary_l1",
     "temporal_l1",
 ]
-
-
-TEMPORAL_NORMS = ("l1", "l2")
-"""How the velocity and acceleration terms measure an error: ``l1`` its absolute value, ``l2`` its
-square (MDM's geometric losses)."""
 
 
 def masked_l1(
