@@ -167,18 +167,18 @@ def test_cli_data_synth_writes_a_dataset(tmp_path: Path, capsys: pytest.CaptureF
 
 
 # SHA-256 of every file of an 80-clip dataset (20 clips in each split, default clip lengths,
-# seed 0) at generator 2.0.0. A change here means every copy of the benchmark changes: bump
+# seed 0) at generator 2.1.0. A change here means every copy of the benchmark changes: bump
 # GENERATOR_VERSION, regenerate docs/synthetic-data.md's statistics and update these together.
 PINNED_SHA256 = {
-    "manifest.json": "10fa9a713ee58dcf2d7baf5c401191ca5d7905e2b0811c9e689cf67568471cd6",
-    "test.json": "44d6fabb83ddb984efc679cd444918aaee7cff8b65cb0b4980a73e1a488b525b",
-    "test.npz": "8f9bebf4f0b87381e85cf1796d836e56aa866fdbee23ccf5e0c7cd25ca406db0",
-    "test_heldout_phrasing.json": "490de9fe7988ad6039d4dc3842a4e2b1bffda74c92bc26f23ff03d86e3eb13b3",
-    "test_heldout_phrasing.npz": "f33722a701e59abdc1cefcf647de39d51f8f8f6bae2e492675f0ecc58cb75bf1",
-    "train.json": "7ebc5d944876ef47e1a319018e25b3a497b35a4ae2578692e7d7eeb36ff47ace",
-    "train.npz": "465b74c3053b78e11a45a2ab8f4956fc00b19035b16c450a038c5c2c728dcf8b",
-    "val.json": "8f7018282dad208b3c43b601fb535054c0078761ca1bfa69d019bc48121cb5c2",
-    "val.npz": "96d5eb6ed3ad1a9d95407d9e9f5d1e39207f1030e8ffec7c07379d192e2779f5",
+    "manifest.json": "2a7095ce3a63b09ab553a1065cb981b6d342184d7f0d98de2c78b6d593637b9c",
+    "test.json": "4376fa8b3ec6a5b9555de59691bbec7cb9d5ae06e6a76e57624f103d85bde549",
+    "test.npz": "99f38d53470cf3064a68d08edde44357e7903336f07e5dcb0ee9d1e03f31ecc1",
+    "test_heldout_phrasing.json": "fb92d775218e1f80d18be5fdd44db25667442c4d2321f83f8aa319bf5700186d",
+    "test_heldout_phrasing.npz": "f036c59bdad1426c5d45abe52e8fe2c6e609b0b0e3425f5ec4b8672f66104da2",
+    "train.json": "777c394d723eb183e83d0b6bb9dcbdb45300057b4d89c1473aac94c828845c64",
+    "train.npz": "aec76c39245922cdfe4f86339e91ca95534590c6ac2be1aa0362d45307d96a39",
+    "val.json": "6eca6a7d7d4f42c66f0660ae6eb43a05083c69d4e91c2204d87664a5ef88157e",
+    "val.npz": "02c25b387f5b5b6c7f02e96c7716e0b64a6e9f4f63cfcb1f2013d1d58e6b304e",
 }
 QUARTERS = SynthConfig(val_fraction=0.25, test_fraction=0.25, heldout_fraction=0.25)
 
@@ -186,7 +186,7 @@ QUARTERS = SynthConfig(val_fraction=0.25, test_fraction=0.25, heldout_fraction=0
 def test_pinned_bytes_of_a_small_benchmark(tmp_path: Path) -> None:
     import hashlib
 
-    assert GENERATOR_VERSION == "2.0.0"
+    assert GENERATOR_VERSION == "2.1.0"
     folder = write_dataset(tmp_path / "pinned", num_clips=80, seed=0, config=QUARTERS).parent
     assert [read_manifest(folder)["splits"][s]["clips"] for s in SPLITS] == [20, 20, 20, 20]
     digests = {name: hashlib.sha256(data).hexdigest() for name, data in _file_bytes(folder).items()}

@@ -34,11 +34,13 @@ __all__ = [
     "write_dataset",
 ]
 
-GENERATOR_VERSION = "2.0.0"
+GENERATOR_VERSION = "2.1.0"
 """Bumped whenever the same seed would give different data.
 
-2.0.0: every clip draws from its own random stream (``clip_rng``); labels and quaternion signs are
-decided on rounded values. 1.0.0 drew all clips from one stream.
+2.1.0: the tremor blends at most 2.5 % towards relaxed (was 6 %), so the hands' jerk is the real
+captures'; every other draw is the same. 2.0.0: every clip draws from its own random stream
+(``clip_rng``); labels and quaternion signs are decided on rounded values. 1.0.0 drew all clips
+from one stream.
 """
 HELDOUT_SPLIT = "test_heldout_phrasing"
 

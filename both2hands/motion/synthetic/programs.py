@@ -43,7 +43,7 @@ HAND_PROGRAMS = (
     "hold", "transition", "open_close", "wiggle", "tap_index", "circle_thumb", "wave", "count_up",
 )  # fmt: skip
 MAX_STYLE_PULL = 0.15  # largest per-finger blend of a clip's shapes towards its style anchor
-MAX_TREMOR = 0.06  # largest tremor blend towards the relaxed pose
+MAX_TREMOR = 0.025  # largest tremor blend towards the relaxed pose (real captures' jerk)
 DECISION_DECIMALS = 9  # floats from platform math (cos, sin) are rounded before a discrete choice
 LABEL_TOLERANCE = 0.02  # a frame is labelled with a key pose when every weight is this close to it
 WIGGLE_DEPTH = 0.45  # wiggling fingers curl this far towards a fist

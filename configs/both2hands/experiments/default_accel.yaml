@@ -1,0 +1,11 @@
+# The default recipe with squared temporal terms in stage 1, the acceleration term weighted more
+# than the velocity term (velocity 1, acceleration 3), trained on generator 2.1.0's benchmark
+# (tremor at the real captures' level); stage 2 unchanged. The full-length run with both terms
+# squared at weight 3 skipped transitions (docs/notes/experiments.md): the velocity term is the
+# one that charges a fast transition, the acceleration term the one that charges jitter.
+base: ../default.yaml
+stage1:
+  temporal_norm: l2
+  velocity_loss: 1.0
+  acceleration_loss: 3.0
+output_dir: runs/default_accel
