@@ -282,3 +282,25 @@ def test_open_close_closes_the_stated_number_of_times(repeats: int) -> None:
     labels = render_clips([spec], FPS).gesture_labels[:, 0]
     closed = labels == GESTURE_NAMES.index("fist")
     assert np.count_nonzero(np.diff(closed.astype(int)) == 1) == repeats
+
+
+def test_the_hands_are_as_jerky_as_real_captures(sampled) -> None:
+    # The tremor is sized so that the hand joints' mean angular acceleration is the real
+    # captures' (0.24 deg/frame^2 over the ten BOTH57M example clips); without the tremor the
+    # programs alone are far stiller, so the bound can fail either way.
+    from both2hands.evaluation.motion_quality import mean_angular_acceleration
+
+    specs, batch = sampled
+    hands = [_clip(batch, k, "hand_pose") for k in range(len(specs))]
+    jerk = mean_angular_acceleration(hands)
+    assert 0.24 / 1.5 < jerk < 0.24 * 1.5
+
+    def calm(program: HandProgram) -> HandProgram:
+        return replace(program, style=replace(program.style, tremor=0.0))
+
+    still = [replace(spec, left=calm(spec.left), right=calm(spec.right)) for spec in specs[:100]]
+    calm_batch = render_clips(still, FPS)
+    assert (
+        mean_angular_acceleration([_clip(calm_batch, k, "hand_pose") for k in range(100)])
+        < jerk / 2
+    )
