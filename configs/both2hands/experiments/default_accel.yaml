@@ -3,6 +3,8 @@
 # (tremor at the real captures' level); stage 2 unchanged. The full-length run with both terms
 # squared at weight 3 skipped transitions (docs/notes/experiments.md): the velocity term is the
 # one that charges a fast transition, the acceleration term the one that charges jitter.
+# Trained and not shipped: on `val` its gate was within noise of the default's and its sequence
+# score lower; it, too, skipped transitions (docs/notes/experiments.md).
 base: ../default.yaml
 stage1:
   temporal_norm: l2
