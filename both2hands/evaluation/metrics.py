@@ -305,13 +305,16 @@ def mean_ci95(values: np.ndarray | list[float]) -> tuple[float, float | None]:
 
     The half-width is ``t s / √R``: ``s`` the unbiased standard deviation of the ``R`` values and
     ``t = t_critical(R - 1)`` Student's two-sided 95 % value (4.303 for 3 replications, 2.093 for
-    20). It is None for a single replication.
+    20). It is None for a single replication, and exactly 0 when every replication gave the same
+    value (their float mean can differ from it in the last bit, and the spread with it).
     """
     values = np.asarray(values, dtype=np.float64)
     if values.ndim != 1 or values.size == 0:
         raise ValueError(f"values must be a non-empty 1-D sequence, got shape {values.shape}.")
     if values.size == 1:
         return float(values[0]), None
+    if np.all(values == values[0]):
+        return float(values[0]), 0.0
     spread = values.std(ddof=1) / np.sqrt(values.size)
     return float(values.mean()), float(t_critical(values.size - 1) * spread)
 

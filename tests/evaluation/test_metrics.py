@@ -137,3 +137,6 @@ def test_mean_ci95_is_the_student_t_half_width_over_replications() -> None:
     assert mean == 2.0 and ci95 == pytest.approx(t_two / np.sqrt(3), rel=1e-10)
     assert ci95 == pytest.approx(2.484138, abs=1e-6)
     assert mean_ci95([4.0]) == (4.0, None)
+    # Three equal values: numpy's mean of [0.1] * 3 is not 0.1, so the spread would not be 0.
+    assert np.mean([0.1] * 3) != 0.1
+    assert mean_ci95([0.1] * 3) == (0.1, 0.0)

@@ -8,6 +8,5 @@
 base: ../default.yaml
 stage1:
   temporal_norm: l2
-  velocity_loss: 1.0
-  acceleration_loss: 3.0
+  acceleration_loss: 3.0        # velocity_loss stays the default's 1.0
 output_dir: runs/default_accel
