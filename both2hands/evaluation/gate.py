@@ -25,7 +25,8 @@ three hold:
    hand that barely moves does not demand an exactly motionless one.
 
 Each split also scores, the same way, reference rows that need no model — ``real`` (the ground
-truth), ``static_template`` and ``snapped`` (``references``) — and a ``wrong_text`` control: each
+truth), ``restyled`` (its programs with another hand style: the most any model can score),
+``static_template`` and ``snapped`` (``references``) — and a ``wrong_text`` control: each
 clip generated with the first hand sentence of another clip of the split (a fixed derangement),
 with chance levels beside (``chance_levels``). Then a few prompts that no training template
 produces are generated on one body. ``both2hands evaluate --gate`` runs it; ``format_gate`` prints
@@ -46,7 +47,11 @@ import numpy as np
 
 from both2hands.evaluation.gestures import GESTURE_NAMES, HAND_SIDES, classify_gestures
 from both2hands.evaluation.motion_quality import angular_speed, mean_angular_acceleration
-from both2hands.evaluation.references import snapped_hands, static_template_hands
+from both2hands.evaluation.references import (
+    restyled_hands,
+    snapped_hands,
+    static_template_hands,
+)
 from both2hands.evaluation.shape_requests import (
     ShapeRequest,
     requested_shape,
@@ -81,8 +86,8 @@ __all__ = [
 ]
 
 GATE_SPLITS = ("test", "test_heldout_phrasing")
-GATE_ROWS = ("generated", "wrong_text", "real", "static_template", "snapped")
-"""The rows of each split: the model, its wrong-text control, and three references."""
+GATE_ROWS = ("generated", "wrong_text", "real", "restyled", "static_template", "snapped")
+"""The rows of each split: the model, its wrong-text control, and four references."""
 EXAMPLE_BODY = Path(__file__).resolve().parents[2] / "examples" / "body.npz"
 
 JERK_BOUNDS = (1.0 / 3.0, 3.0)
@@ -531,6 +536,7 @@ def _split_gate(
         "generated": dict(zip(wanted, generated[: len(wanted)], strict=True)),
         "wrong_text": dict(zip(wanted, generated[len(wanted) :], strict=True)),
         "real": [clip.hand_pose for clip in clips],
+        "restyled": restyled_hands(records, stored.fps, seed=settings["seed"] or 0),
         "static_template": static_template_hands(records, clips),
         "snapped": snapped_hands(clips),
     }

@@ -10,6 +10,11 @@ generated row:
 - ``snapped_hands``: the ground truth snapped frame by frame to the key pose of its gesture label
   (``gestures.classify_gestures``): the right shapes at the right times, with none of the motion
   between them and a jump at every change of label.
+- ``restyled_hands``: each clip's hand programs (shapes, timing, movements) rendered again with
+  a freshly drawn hand style (``sample_hand_style``: the tremor, the pull towards another shape,
+  the finger lag), which no text or body tells. It is what a generator that makes exactly the
+  requested motion, but cannot know the clip's style, would score: an upper bound of the gate
+  for any model.
 - ``constant_shape_hands``: every hand one key pose on every frame (``most_common_requested_shape``
   of the train split gives the majority-class baseline of gesture accuracy).
 - ``mean_pose_hands``: every frame one mean pose (``mean_hand_pose`` of the train split): what a
@@ -23,6 +28,7 @@ from __future__ import annotations
 
 from collections import Counter
 from collections.abc import Sequence
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -31,6 +37,8 @@ from both2hands.evaluation.gestures import HAND_SIDES, classify_gestures
 from both2hands.evaluation.shape_requests import requested_shape
 from both2hands.geometry import NUM_HAND_JOINTS
 from both2hands.motion import Motion
+from both2hands.motion.synthetic.coupling import sample_hand_style
+from both2hands.motion.synthetic.programs import HandProgram, render_hands
 from both2hands.motion.synthetic.shapes import (
     GESTURE_NAMES,
     KEY_COORDINATES,
@@ -44,6 +52,7 @@ __all__ = [
     "mean_hand_pose",
     "mean_pose_hands",
     "most_common_requested_shape",
+    "restyled_hands",
     "snapped_hands",
     "static_template_hands",
 ]
@@ -98,6 +107,37 @@ def snapped_hands(clips: Sequence[Motion]) -> list[np.ndarray]:
             ).astype(np.float64)
         )
     return hands
+
+
+def restyled_hands(
+    records: Sequence[dict[str, Any]], fps: float, seed: int | None = 0
+) -> list[np.ndarray]:
+    """Return each record's hands rendered from its own programs at ``fps``, every hand with a new
+    style drawn from ``seed`` (the generator's own distribution); ``seed=None`` keeps each
+    record's style, which gives back the stored ground truth.
+
+    ``records`` are synthetic records (``read_split(...).records``); the clips' lengths are theirs.
+    """
+    rng = np.random.default_rng(seed)
+    lengths = np.array([record["frames"] for record in records], dtype=np.int64)
+    offsets = np.concatenate(([0], np.cumsum(lengths)))
+    clip = np.repeat(np.arange(len(records)), lengths)
+    time = (np.arange(offsets[-1]) - offsets[clip]) / fps
+    programs = {side: [] for side in HAND_SIDES}
+    for record in records:
+        for side in HAND_SIDES:
+            program = HandProgram.from_dict(record["spec"][side])
+            if seed is not None:
+                program = replace(program, style=sample_hand_style(rng))
+            programs[side].append(program)
+    hand_pose = np.concatenate(
+        [
+            coordinates_to_axis_angle(render_hands(programs[side], clip, time).coordinates, side)
+            for side in HAND_SIDES
+        ],
+        axis=1,
+    )
+    return [hand_pose[offsets[k] : offsets[k + 1]] for k in range(len(records))]
 
 
 def constant_shape_hands(clips: Sequence[Motion], shape: str) -> list[np.ndarray]:

@@ -11,7 +11,11 @@ import pytest
 
 from both2hands import Both2HandsPipeline
 from both2hands.evaluation import GESTURE_NAMES, gate
-from both2hands.evaluation.references import snapped_hands, static_template_hands
+from both2hands.evaluation.references import (
+    restyled_hands,
+    snapped_hands,
+    static_template_hands,
+)
 from both2hands.evaluation.shape_requests import ShapeRequest
 from both2hands.motion.demo import demo_motion
 
@@ -95,6 +99,7 @@ def test_real_row_passes_the_gate_and_template_rows_fail_it(tiny_dataset) -> Non
         row: gate.GateRow.of(gate.score_requests(hands, requests))
         for row, hands in {
             "real": [clip.hand_pose for clip in clips],
+            "restyled": restyled_hands(records, gate.read_split(tiny_dataset, "test").fps),
             "static_template": static_template_hands(records, clips),
             "snapped": snapped_hands(clips),
         }.items()
@@ -106,6 +111,11 @@ def test_real_row_passes_the_gate_and_template_rows_fail_it(tiny_dataset) -> Non
         assert rows[row].gesture_accuracy <= 0.3  # ... the gate is not
     assert rows["static_template"].too_still == len(requests)
     assert rows["snapped"].jumps > len(requests) / 2
+    # Another style of the same programs: every shape and sequence, but not always the jerk.
+    restyled = rows["restyled"]
+    assert restyled.shape_only == 1.0 and restyled.sequence_matched >= 0.95
+    assert restyled.jumps == 0 and restyled.too_still + restyled.too_jerky > 0
+    assert 0.5 <= restyled.gesture_accuracy < rows["real"].gesture_accuracy
 
 
 def test_chance_levels_are_the_commonest_answer() -> None:

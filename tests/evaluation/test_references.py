@@ -1,4 +1,5 @@
-"""The reference rows' hands: static template, snapped, one constant shape, the mean pose."""
+"""The reference rows' hands: static template, snapped, restyled, one constant shape, the mean
+pose."""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from both2hands.evaluation.references import (
     mean_hand_pose,
     mean_pose_hands,
     most_common_requested_shape,
+    restyled_hands,
     snapped_hands,
     static_template_hands,
 )
@@ -61,6 +63,23 @@ def test_snapped_hands_are_the_key_poses_of_the_ground_truth_labels(split) -> No
         np.testing.assert_allclose(pose[0, :15], first[0, :15])  # the key pose itself
     changes = sum(int((np.diff(classify_gestures(c.hand_pose), axis=0) != 0).any()) for c in clips)
     assert changes > 0  # some clips change shape, so the snapped hands jump
+
+
+def test_restyled_hands_are_the_programs_with_another_style(tiny_dataset) -> None:
+    data = read_split(tiny_dataset, "test")
+    records = data.records
+    clips = [data.clip(k, f"test#{k}") for k in range(len(records))]
+    own = restyled_hands(records, data.fps, seed=None)  # each record's own style
+    _check_layout(own, clips)
+    for pose, clip in zip(own, clips, strict=True):
+        np.testing.assert_allclose(pose, clip.hand_pose, atol=1e-6)  # the ground truth, re-made
+    hands = restyled_hands(records, data.fps, seed=0)
+    _check_layout(hands, clips)
+    for pose, again in zip(hands, restyled_hands(records, data.fps, seed=0), strict=True):
+        np.testing.assert_array_equal(pose, again)  # a seed gives one draw
+    moved = [np.abs(pose - clip.hand_pose).max() for pose, clip in zip(hands, clips, strict=True)]
+    assert min(moved) > 1e-3  # every clip's hands are another draw ...
+    assert requested_shape_accuracy(hands, shape_requests(records, clips)) >= 0.95  # ... of it
 
 
 def test_constant_shape_and_mean_pose_hands_hold_one_pose(split) -> None:

@@ -25,7 +25,7 @@ from both2hands.motion.synthetic.body import BodyProgram, BodyStyle
 from both2hands.motion.synthetic.programs import MAX_STYLE_PULL, MAX_TREMOR, HandProgram, HandStyle
 from both2hands.motion.synthetic.shapes import COUNT_CHAIN, FINGERS, GESTURE_NAMES
 
-__all__ = ["COUPLED_SHAPES", "ClipSpec", "sample_clip"]
+__all__ = ["COUPLED_SHAPES", "ClipSpec", "sample_clip", "sample_hand_style"]
 
 COUPLED_PROBABILITY = 0.85
 SAME_PROBABILITY = 0.2
@@ -130,7 +130,9 @@ def _sample_body(rng: np.random.Generator, duration: float, speed: float) -> Bod
     )  # fmt: skip
 
 
-def _hand_style(rng: np.random.Generator) -> HandStyle:
+def sample_hand_style(rng: np.random.Generator) -> HandStyle:
+    """Return a random hand style: how one clip's hand differs from the canonical shapes
+    (``HandStyle``), which no text or body tells."""
     return HandStyle(
         anchor=GESTURE_NAMES[int(rng.integers(len(GESTURE_NAMES)))],
         pull=tuple(float(v) for v in rng.uniform(0.0, MAX_STYLE_PULL, len(FINGERS))),
@@ -216,7 +218,7 @@ def _independent_hand(
 def _sample_hand(
     rng: np.random.Generator, body: BodyProgram, side: str, duration: float, speed: float
 ) -> HandProgram:
-    style = _hand_style(rng)
+    style = sample_hand_style(rng)
     if body.moves(side) and body.kind in COUPLED_SHAPES and rng.random() < COUPLED_PROBABILITY:
         return _coupled_hand(rng, body, duration, style)
     idle = IDLE_PROBABILITY / 2 if body.moves_both_arms else IDLE_PROBABILITY

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -129,6 +130,14 @@ class HandProgram:
             raise ValueError(f"Invalid timing of hand program {self}.")
         if self.kind == "count_up" and not 2 <= self.repeats < len(COUNT_CHAIN):
             raise ValueError(f"count_up counts to 2..{len(COUNT_CHAIN) - 1}, got {self.repeats}.")
+
+    @classmethod
+    def from_dict(cls, program: dict[str, Any]) -> HandProgram:
+        """Return the program of ``program``, as ``dataclasses.asdict`` wrote it (a dataset
+        record's ``spec["left"]`` or ``spec["right"]``; JSON gives the style's ``pull`` as a list)."""
+        style = dict(program["style"])
+        style["pull"] = tuple(float(v) for v in style["pull"])
+        return cls(**{**program, "style": HandStyle(**style)})
 
     @property
     def is_idle(self) -> bool:
