@@ -7,7 +7,7 @@ root=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 bash "$root/scripts/setup_env.sh"
 cd "$root"
 # A copy written by another generator version is moved aside and written anew.
-written=$(.venv/bin/python -c 'import json, sys
+written=$(.venv/bin/python -c 'import json
 try: print(json.load(open("data/synthetic/manifest.json"))["generator_version"])
 except (OSError, ValueError, KeyError): print("none")')
 current=$(.venv/bin/python -c 'from both2hands.motion.synthetic import GENERATOR_VERSION; print(GENERATOR_VERSION)')
