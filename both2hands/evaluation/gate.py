@@ -619,7 +619,8 @@ def _row_line(name: str, row: GateRow) -> str:
 
 def format_gate(report: GateReport) -> str:
     """Return the gate as printed lines: per split its breakdowns, a table of its rows beside the
-    chance levels, and the model's figures with their controls; then the novel prompts."""
+    chance levels, and the model's figures with their controls and the gate's ceiling (the
+    ``restyled`` row); then the novel prompts."""
     lines = []
     for name, split in report.splits.items():
         lines += [
@@ -635,10 +636,11 @@ def format_gate(report: GateReport) -> str:
             f"  {'chance':<16}{split.chance['gesture_accuracy']:>6.3f}"
             f"{split.chance['shape_only']:>12.3f}",
         ]
-        wrong = split.rows["wrong_text"]
+        wrong, ceiling = split.rows["wrong_text"], split.rows["restyled"]
         lines.append(
             f"{name}: gesture_accuracy={split.gesture_accuracy:.3f} (wrong text "
-            f"{wrong.gesture_accuracy:.3f}, chance {split.chance['gesture_accuracy']:.3f}) over "
+            f"{wrong.gesture_accuracy:.3f}, chance {split.chance['gesture_accuracy']:.3f}, "
+            f"ceiling {ceiling.gesture_accuracy:.3f}) over "
             f"{split.requests} hand requests; shape_only={split.shape_only:.3f} (wrong text "
             f"{wrong.shape_only:.3f}, chance {split.chance['shape_only']:.3f}) over "
             f"{split.shape_requests} ({split.seconds:.0f} s)"

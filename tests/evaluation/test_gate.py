@@ -207,6 +207,8 @@ def test_cli_gate_prints_and_writes_its_figures(tiny_model, tiny_dataset, tmp_pa
     split = figures["splits"]["test"]
     accuracy = split["rows"]["generated"]["gesture_accuracy"]
     assert f"test: gesture_accuracy={accuracy:.3f} (wrong text" in printed
+    ceiling = split["rows"]["restyled"]["gesture_accuracy"]
+    assert f", ceiling {ceiling:.3f}) over {split['requests']} hand requests" in printed
     assert set(split["rows"]) == set(gate.GATE_ROWS)
     assert set(split["chance"]) == {"gesture_accuracy", "shape_only"}
     assert len(split["details"]) == split["requests"]
