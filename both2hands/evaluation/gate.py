@@ -25,7 +25,7 @@ three hold:
    hand that barely moves does not demand an exactly motionless one.
 
 Each split also scores, the same way, reference rows that need no model — ``real`` (the ground
-truth), ``restyled`` (its programs with another hand style: the most any model can score),
+truth), ``restyled`` (its programs with a hand style drawn afresh, as the data draws it),
 ``static_template`` and ``snapped`` (``references``) — and a ``wrong_text`` control: each
 clip generated with the first hand sentence of another clip of the split (a fixed derangement),
 with chance levels beside (``chance_levels``). Then a few prompts that no training template
@@ -619,8 +619,9 @@ def _row_line(name: str, row: GateRow) -> str:
 
 def format_gate(report: GateReport) -> str:
     """Return the gate as printed lines: per split its breakdowns, a table of its rows beside the
-    chance levels, and the model's figures with their controls and the gate's ceiling (the
-    ``restyled`` row); then the novel prompts."""
+    chance levels, and the model's figures with their controls and the ``restyled`` row (what a
+    model that makes the data's motion and draws its style as the data does scores); then the
+    novel prompts."""
     lines = []
     for name, split in report.splits.items():
         lines += [
@@ -636,11 +637,11 @@ def format_gate(report: GateReport) -> str:
             f"  {'chance':<16}{split.chance['gesture_accuracy']:>6.3f}"
             f"{split.chance['shape_only']:>12.3f}",
         ]
-        wrong, ceiling = split.rows["wrong_text"], split.rows["restyled"]
+        wrong, restyled = split.rows["wrong_text"], split.rows["restyled"]
         lines.append(
             f"{name}: gesture_accuracy={split.gesture_accuracy:.3f} (wrong text "
             f"{wrong.gesture_accuracy:.3f}, chance {split.chance['gesture_accuracy']:.3f}, "
-            f"ceiling {ceiling.gesture_accuracy:.3f}) over "
+            f"restyled {restyled.gesture_accuracy:.3f}) over "
             f"{split.requests} hand requests; shape_only={split.shape_only:.3f} (wrong text "
             f"{wrong.shape_only:.3f}, chance {split.chance['shape_only']:.3f}) over "
             f"{split.shape_requests} ({split.seconds:.0f} s)"

@@ -12,9 +12,9 @@ generated row:
   between them and a jump at every change of label.
 - ``restyled_hands``: each clip's hand programs (shapes, timing, movements) rendered again with
   a freshly drawn hand style (``sample_hand_style``: the tremor, the pull towards another shape,
-  the finger lag), which no text or body tells. It is what a generator that makes exactly the
-  requested motion, but cannot know the clip's style, would score: an upper bound of the gate
-  for any model.
+  the finger lag), which no text or body tells: what a generator that makes exactly the
+  requested motion and draws its style as the data does would score. Not an upper bound: one
+  that always uses a moderate tremor is nearer more clips' jerk (``docs/evaluation.md``).
 - ``constant_shape_hands``: every hand one key pose on every frame (``most_common_requested_shape``
   of the train split gives the majority-class baseline of gesture accuracy).
 - ``mean_pose_hands``: every frame one mean pose (``mean_hand_pose`` of the train split): what a

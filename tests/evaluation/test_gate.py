@@ -171,7 +171,8 @@ def test_batched_gate_equals_one_pipeline_call_per_clip(tiny_model, tiny_dataset
     text = gate.format_gate(report)
     assert (
         f"test: gesture_accuracy={expected.gesture_accuracy:.3f} (wrong text "
-        f"{wrong_text.gesture_accuracy:.3f}, chance {split.chance['gesture_accuracy']:.3f}) "
+        f"{wrong_text.gesture_accuracy:.3f}, chance {split.chance['gesture_accuracy']:.3f}, "
+        f"restyled {split.rows['restyled'].gesture_accuracy:.3f}) "
         f"over {len(requests)} hand requests; shape_only={expected.shape_only:.3f}"
     ) in text
     assert text.endswith(f"novel prompts: {report.novel_hits}/{len(gate.NOVEL_PROMPTS)}")
@@ -207,8 +208,8 @@ def test_cli_gate_prints_and_writes_its_figures(tiny_model, tiny_dataset, tmp_pa
     split = figures["splits"]["test"]
     accuracy = split["rows"]["generated"]["gesture_accuracy"]
     assert f"test: gesture_accuracy={accuracy:.3f} (wrong text" in printed
-    ceiling = split["rows"]["restyled"]["gesture_accuracy"]
-    assert f", ceiling {ceiling:.3f}) over {split['requests']} hand requests" in printed
+    restyled = split["rows"]["restyled"]["gesture_accuracy"]
+    assert f", restyled {restyled:.3f}) over {split['requests']} hand requests" in printed
     assert set(split["rows"]) == set(gate.GATE_ROWS)
     assert set(split["chance"]) == {"gesture_accuracy", "shape_only"}
     assert len(split["details"]) == split["requests"]
