@@ -536,7 +536,7 @@ def _split_gate(
         "generated": dict(zip(wanted, generated[: len(wanted)], strict=True)),
         "wrong_text": dict(zip(wanted, generated[len(wanted) :], strict=True)),
         "real": [clip.hand_pose for clip in clips],
-        "restyled": restyled_hands(records, stored.fps, seed=settings["seed"] or 0),
+        "restyled": restyled_hands(records, stored.fps, seed=settings["seed"]),
         "static_template": static_template_hands(records, clips),
         "snapped": snapped_hands(clips),
     }

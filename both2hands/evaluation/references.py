@@ -38,7 +38,8 @@ from both2hands.evaluation.shape_requests import requested_shape
 from both2hands.geometry import NUM_HAND_JOINTS
 from both2hands.motion import Motion
 from both2hands.motion.synthetic.coupling import sample_hand_style
-from both2hands.motion.synthetic.programs import HandProgram, render_hands
+from both2hands.motion.synthetic.generator import render_hand_pose
+from both2hands.motion.synthetic.programs import HandProgram
 from both2hands.motion.synthetic.shapes import (
     GESTURE_NAMES,
     KEY_COORDINATES,
@@ -119,10 +120,7 @@ def restyled_hands(
     ``records`` are synthetic records (``read_split(...).records``); the clips' lengths are theirs.
     """
     rng = np.random.default_rng(seed)
-    lengths = np.array([record["frames"] for record in records], dtype=np.int64)
-    offsets = np.concatenate(([0], np.cumsum(lengths)))
-    clip = np.repeat(np.arange(len(records)), lengths)
-    time = (np.arange(offsets[-1]) - offsets[clip]) / fps
+    lengths = [record["frames"] for record in records]
     programs = {side: [] for side in HAND_SIDES}
     for record in records:
         for side in HAND_SIDES:
@@ -130,13 +128,8 @@ def restyled_hands(
             if seed is not None:
                 program = replace(program, style=sample_hand_style(rng))
             programs[side].append(program)
-    hand_pose = np.concatenate(
-        [
-            coordinates_to_axis_angle(render_hands(programs[side], clip, time).coordinates, side)
-            for side in HAND_SIDES
-        ],
-        axis=1,
-    )
+    hand_pose = render_hand_pose(programs, lengths, fps)
+    offsets = np.cumsum([0, *lengths])
     return [hand_pose[offsets[k] : offsets[k + 1]] for k in range(len(records))]
 
 

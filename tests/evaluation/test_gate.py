@@ -99,7 +99,7 @@ def test_real_row_passes_the_gate_and_template_rows_fail_it(tiny_dataset) -> Non
         row: gate.GateRow.of(gate.score_requests(hands, requests))
         for row, hands in {
             "real": [clip.hand_pose for clip in clips],
-            "restyled": restyled_hands(records, gate.read_split(tiny_dataset, "test").fps),
+            "restyled": restyled_hands(records, clips[0].fps),
             "static_template": static_template_hands(records, clips),
             "snapped": snapped_hands(clips),
         }.items()
