@@ -15,9 +15,10 @@ each row, the ground truth (``real``) and the reference rows with the trained ev
   FHD of hand-autoencoder codes pooled over short windows (``metrics.window_features``).
 
 Reference rows (``REFERENCE_ROWS``) are scored exactly like the model's: ``wrong_text`` (the
-blended output for another clip's text, same noise) and four hand-made ones that no model
-should beat (``references``): ``static_template``, ``snapped``, ``most_common_shape`` and
-``mean_pose``.
+blended output for another clip's text, same noise); ``restyled`` (the ground truth's own hand
+programs rendered again with a hand style drawn afresh, as the generator draws it: what a model
+that matches the data would score); and four hand-made ones that a model should beat
+(``references``): ``static_template``, ``snapped``, ``most_common_shape`` and ``mean_pose``.
 
 The reference distribution of FID and FHD is the ground truth of the dataset's splits other than
 ``train`` and the evaluated split: independent draws of the same generator that neither the
@@ -68,6 +69,7 @@ from both2hands.evaluation.references import (
     mean_hand_pose,
     mean_pose_hands,
     most_common_requested_shape,
+    restyled_hands,
     snapped_hands,
     static_template_hands,
 )
@@ -93,10 +95,18 @@ __all__ = [
     "run_protocol",
 ]
 
-REFERENCE_ROWS = ("wrong_text", "static_template", "snapped", "most_common_shape", "mean_pose")
-"""Rows that show what the metrics give hands that ignore the text, the body or time."""
+REFERENCE_ROWS = (
+    "wrong_text",
+    "restyled",
+    "static_template",
+    "snapped",
+    "most_common_shape",
+    "mean_pose",
+)
+"""Rows that show what the metrics give hands that ignore the text, the body or time, and hands
+that differ from the ground truth only as two draws of the data do (``restyled``)."""
 ROWS = ("real", *GENERATED_ROWS, *REFERENCE_ROWS)
-_FIXED_REFERENCES = ("static_template", "snapped", "most_common_shape", "mean_pose")
+_FIXED_REFERENCES = ("restyled", "static_template", "snapped", "most_common_shape", "mean_pose")
 """Reference rows whose hands are the same in every replication: built and scored once."""
 CLAIM_BASELINES = ("text_branch", "body_branch")
 """The paper's claim: the blended row (``both2hands``) beats each of these."""
@@ -336,6 +346,7 @@ def _load_split(
     train = read_split(folder, "train")
     shape = most_common_requested_shape(train.records)
     hands = {
+        "restyled": restyled_hands(records, clips[0].fps, seed=config.seed),
         "static_template": static_template_hands(records, clips),
         "snapped": snapped_hands(clips),
         "most_common_shape": constant_shape_hands(clips, shape),
@@ -789,6 +800,7 @@ _LABELS = {
     "body_branch": "Body branch only",
     "both2hands": "BOTH2Hands",
     "wrong_text": "BOTH2Hands, wrong text",
+    "restyled": "Restyled ground truth",
     "static_template": "Static template",
     "snapped": "Snapped to templates",
     "most_common_shape": "Most common shape",

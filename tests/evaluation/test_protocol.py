@@ -79,10 +79,11 @@ def test_table_is_printed_with_the_paper_rows(result) -> None:
     assert run.config.guidance == 1.0  # the model's, filled in (the call gave none)
     assert table[1].startswith("± is the Student-t 95 % interval over replications; ")
     assert "MultiModality in 2 of 2 replications (3 conditions × 2 samples)" in table[1]
-    labels = [line.split("  ")[0].strip() for line in table[3:12]]
+    labels = [line.split("  ")[0].strip() for line in table[3:13]]
     assert labels[:4] == ["Real", "Text branch only", "Body branch only", "BOTH2Hands"]
     assert labels[4:] == [
         "BOTH2Hands, wrong text",
+        "Restyled ground truth",
         "Static template",
         "Snapped to templates",
         f"Most common shape ({run.info['most_common_shape']})",

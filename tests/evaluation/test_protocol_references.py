@@ -18,8 +18,9 @@ from both2hands.evaluation.protocol import (
     _open,
     _verdict,
 )
-from both2hands.evaluation.references import snapped_hands
+from both2hands.evaluation.references import restyled_hands, snapped_hands
 from both2hands.evaluation.shape_requests import requested_shape_labels
+from both2hands.motion.synthetic.store import read_split
 
 CONFIG = ProtocolConfig(
     replications=3, mm_conditions=3, mm_samples=2, mm_pairs=2, num_steps=2, fhd_window=16
@@ -83,6 +84,21 @@ def test_snapped_row_scores_the_classifier_labels_of_the_ground_truth(
     np.testing.assert_array_equal(snapped, truth)
     expected = float(np.mean(truth == [r.shape for r in split.requests]))
     assert split.references["snapped"].paired["gesture_accuracy"] == expected
+
+
+def test_restyled_row_is_the_truths_programs_with_a_fresh_style(
+    result, tiny_model, tiny_dataset, tiny_evaluator
+) -> None:
+    run, _, _ = result
+    restyled, real = run.rows["restyled"], run.rows["real"]
+    assert restyled["l2"]["ci95"] == 0.0  # built once, the same in every replication
+    assert 0 < restyled["l2"]["mean"] < run.rows["mean_pose"]["l2"]["mean"]
+    # Same programs: every requested shape is made as the ground truth makes it.
+    assert restyled["gesture_accuracy"]["mean"] == pytest.approx(real["gesture_accuracy"]["mean"])
+    context = _open(tiny_model, tiny_dataset, tiny_evaluator, CONFIG)
+    records = read_split(tiny_dataset, CONFIG.split).records[: len(context.split.clips)]
+    hands = restyled_hands(records, context.split.clips[0].fps, seed=CONFIG.seed)
+    assert context.split.references["restyled"].paired == context.split.scorer.row(hands).paired
 
 
 def test_wrong_text_is_generated_for_other_texts(result) -> None:
