@@ -20,11 +20,16 @@ from __future__ import annotations
 
 import functools
 import math
+import mmap
 import os
 import shutil
+import signal
+import sys
+import threading
 import uuid
+import warnings
 from collections.abc import Iterator, Sequence
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -32,7 +37,7 @@ import matplotlib
 import numpy as np
 import torch
 from matplotlib import font_manager
-from matplotlib.animation import AbstractMovieWriter, FFMpegWriter, PillowWriter
+from matplotlib.animation import AbstractMovieWriter, FFMpegWriter
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
@@ -496,59 +501,157 @@ def _ffmpeg_executable() -> str:
         return found
 
 
-class _GifWriter(PillowWriter):
-    """A ``PillowWriter`` that quantises frames fast and keeps the frame rate exact.
+_FRAMES_PER_WORKER = 40
+"""Fewest GIF frames worth a forked worker: below this, starting it costs more than it saves."""
+_MAX_WORKERS = 4
+
+
+def _gif_workers(frames: int, workers: int | None) -> int:
+    """Return how many processes draw ``frames`` GIF frames (``workers``: the caller's choice).
+
+    By default, one per CPU core this process may use, at most ``_MAX_WORKERS``, and only on
+    Linux when called from the main thread: a call from another thread (a web server's request
+    handler) draws in one process, since forking a server copies its sockets and its threads'
+    locks. The children run nothing but the drawing (matplotlib's Agg, numpy, Pillow).
+    """
+    if workers is None:
+        if sys.platform != "linux" or threading.current_thread() is not threading.main_thread():
+            return 1
+        workers = min(len(os.sched_getaffinity(0)), _MAX_WORKERS)
+    elif workers < 1:
+        raise ValueError(f"workers must be at least 1, got {workers}.")
+    elif workers > 1 and not hasattr(os, "fork"):
+        return 1
+    return max(1, min(workers, frames // _FRAMES_PER_WORKER))
+
+
+class _GifFrames:
+    """Draws an animation's frames and quantises each onto the first frame's palette.
 
     The first frame is reduced to 256 colours with PIL's fast octree method and every frame is
-    then mapped onto that palette as it is grabbed (the colours are the same in every frame: the
-    same artists, lines and background; re-quantising each frame would cost several times more).
+    then mapped onto that palette (the colours are the same in every frame: the same artists,
+    lines and background; re-quantising each frame would cost several times more). With more
+    than one worker, the frames after the first are cut into contiguous runs: this process draws
+    the first run while forked copies of it (same figure, same state) draw the others and write
+    their palette indices into shared memory, so the frames are the same pixels as drawn here.
+    A worker that fails is not trusted: its run is drawn here instead.
+    """
+
+    def __init__(self, animation: _Animation, count: int, workers: int) -> None:
+        self.animation = animation
+        self.size = animation.figure.canvas.get_width_height()
+        animation.draw(0)
+        self.palette = self._grab().quantize(256, method=Image.Quantize.FASTOCTREE)
+        self.colours = self.palette.getpalette()
+        runs = [
+            range(r[0], r[-1] + 1) for r in np.array_split(np.arange(1, count), workers) if r.size
+        ]
+        forked: list[_ForkedRun] = []
+        try:
+            forked.extend(_ForkedRun(self, run) for run in runs[1:])
+            self.images = [self.palette]
+            for run in runs[:1]:
+                self.images.extend(self.draw(run))
+            while forked:
+                self.images.extend(forked[0].collect())
+                forked.pop(0)
+        finally:
+            for worker in forked:  # only after a failure here: nothing is left running
+                worker.discard()
+
+    def _grab(self) -> Image.Image:
+        # Decoded as RGB straight from the RGBA buffer (the "RGBX" unpacker skips alpha).
+        canvas = self.animation.figure.canvas
+        return Image.frombytes("RGB", self.size, canvas.buffer_rgba(), "raw", "RGBX")
+
+    def draw(self, frames: range) -> Iterator[Image.Image]:
+        """Yield each of ``frames`` drawn and quantised onto the palette."""
+        for frame in frames:
+            self.animation.draw(frame)
+            yield self._grab().quantize(palette=self.palette, dither=Image.Dither.NONE)
+
+    def image(self, indices: bytes) -> Image.Image:
+        """Return a frame from its palette indices (row-major, one byte per pixel)."""
+        image = Image.frombytes("P", self.size, indices)
+        image.putpalette(self.colours)
+        return image
+
+
+class _ForkedRun:
+    """A forked copy of this process that draws ``frames`` into an anonymous shared mapping."""
+
+    def __init__(self, frames: _GifFrames, run: range) -> None:
+        self.frames, self.run = frames, run
+        self.step = frames.size[0] * frames.size[1]
+        self.buffer = mmap.mmap(-1, max(1, self.step * len(run)))
+        with warnings.catch_warnings():
+            # Python 3.12+ warns about forking a process that has threads (torch's, BLAS's):
+            # the child runs only the drawing below, which takes none of their locks.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            self.pid: int | None = os.fork()
+        if self.pid == 0:  # the child: draw, write, and leave without running the parent's code
+            status = 1
+            try:
+                for k, image in enumerate(frames.draw(run)):
+                    self.buffer[k * self.step : (k + 1) * self.step] = image.tobytes()
+                status = 0
+            finally:
+                os._exit(status)
+
+    def discard(self) -> None:
+        """Stop the child if it still runs, wait for it and free its mapping."""
+        if self.pid is not None:
+            with suppress(ProcessLookupError):
+                os.kill(self.pid, signal.SIGKILL)
+            os.waitpid(self.pid, 0)
+            self.pid = None
+        self.buffer.close()
+
+    def collect(self) -> list[Image.Image]:
+        """Return the run's frames, waiting for the child; drawn here if the child failed."""
+        _, status = os.waitpid(self.pid, 0)
+        self.pid = None
+        try:
+            if status != 0:
+                return list(self.frames.draw(self.run))
+            return [
+                self.frames.image(self.buffer[k * self.step : (k + 1) * self.step])
+                for k in range(len(self.run))
+            ]
+        finally:
+            self.buffer.close()
+
+
+def _save_gif(images: Sequence[Image.Image], out: Path, fps: float) -> None:
+    """Write ``images`` (palette frames) as a looping GIF at ``fps``.
+
     GIF delays are whole centiseconds, so the delays alternate (3, 3, 4 cs at 30 fps) to keep the
     mean rate.
     """
-
-    def setup(self, fig: Figure, outfile: str, dpi: float | None = None) -> None:
-        super().setup(fig, outfile, dpi=dpi)
-        self._palette_frames: list[Image.Image] = []
-
-    def grab_frame(self, **savefig_kwargs) -> None:
-        """Keep the frame now on the figure's canvas (``_blit_frames`` drew it), quantised."""
-        # Decoded as RGB straight from the RGBA buffer (the "RGBX" unpacker skips alpha).
-        frame = Image.frombytes(
-            "RGB", self.frame_size, self.fig.canvas.buffer_rgba(), "raw", "RGBX"
-        )
-        if not self._palette_frames:
-            self._palette_frames.append(frame.quantize(256, method=Image.Quantize.FASTOCTREE))
-        else:
-            palette = self._palette_frames[0]
-            self._palette_frames.append(frame.quantize(palette=palette, dither=Image.Dither.NONE))
-
-    def finish(self) -> None:
-        ticks = np.round(np.arange(len(self._palette_frames) + 1) * 100.0 / self.fps)
-        delays = (10 * np.maximum(np.diff(ticks), 1)).astype(int).tolist()
-        first, *rest = self._palette_frames
-        # optimize=False: the shared palette is kept as it is (pruning it per frame is slow).
-        first.save(
-            self.outfile,
-            format="GIF",
-            save_all=True,
-            append_images=rest,
-            duration=delays,
-            loop=0,
-            optimize=False,
-        )
+    ticks = np.round(np.arange(len(images) + 1) * 100.0 / fps)
+    delays = (10 * np.maximum(np.diff(ticks), 1)).astype(int).tolist()
+    first, *rest = images
+    # optimize=False: the shared palette is kept as it is (pruning it per frame is slow).
+    first.save(
+        out,
+        format="GIF",
+        save_all=True,
+        append_images=rest,
+        duration=delays,
+        loop=0,
+        optimize=False,
+    )
 
 
 class _Mp4Writer(FFMpegWriter):
     """An ``FFMpegWriter`` that pipes the frame now on the canvas instead of re-drawing it."""
 
     def grab_frame(self, **savefig_kwargs) -> None:
-        """Send the frame now on the figure's canvas (``_blit_frames`` drew it) to ffmpeg."""
+        """Send the frame now on the figure's canvas (``_Animation.draw`` drew it) to ffmpeg."""
         self._proc.stdin.write(self.fig.canvas.buffer_rgba())
 
 
-def _movie_writer(suffix: str, fps: float) -> AbstractMovieWriter:
-    if suffix == ".gif":
-        return _GifWriter(fps=fps)
+def _mp4_writer(fps: float) -> AbstractMovieWriter:
     return _Mp4Writer(fps=fps, codec="h264", extra_args=["-preset", "veryfast", "-crf", "23"])
 
 
@@ -752,26 +855,38 @@ class _Painter:
         return step
 
 
-def _blit_frames(figure: Figure, cell: _Cell, count: int) -> Iterator[int]:
-    """Yield ``0 .. count - 1`` with that frame drawn on ``figure``'s canvas.
+class _Animation:
+    """Draws an animation's frames on ``figure``'s canvas, one at a time.
 
     The still parts are drawn once; each frame restores them and paints only the moving parts on
     top (``_Painter``), which matches a full draw except where a moving line crosses a pane's
     border (the border is painted under it instead of over it) or bones of two colours cross;
     the clock label is stamped with PIL.
     """
-    for artist in (*cell.moving_artists(), cell.clock):
-        artist.set_animated(True)
-    canvas = figure.canvas
-    canvas.draw()
-    background = canvas.copy_from_bbox(figure.bbox)
-    clock = _TextStamp(cell.clock, figure)
-    pixels = np.asarray(canvas.buffer_rgba())
-    painter = _Painter(cell, canvas.get_renderer())
+
+    def __init__(self, figure: Figure, cell: _Cell) -> None:
+        for artist in (*cell.moving_artists(), cell.clock):
+            artist.set_animated(True)
+        self.figure, self.cell = figure, cell
+        canvas = figure.canvas
+        canvas.draw()
+        self.background = canvas.copy_from_bbox(figure.bbox)
+        self.clock = _TextStamp(cell.clock, figure)
+        self.pixels = np.asarray(canvas.buffer_rgba())
+        self.painter = _Painter(cell, canvas.get_renderer())
+
+    def draw(self, frame: int) -> None:
+        """Draw ``frame`` (an index into the scene's drawn frames) on the canvas."""
+        self.figure.canvas.restore_region(self.background)
+        self.painter.paint(self.cell.frame_data(frame))
+        self.clock.draw(self.pixels, self.cell.clock_label(frame))
+
+
+def _blit_frames(figure: Figure, cell: _Cell, count: int) -> Iterator[int]:
+    """Yield ``0 .. count - 1`` with that frame drawn on ``figure``'s canvas (``_Animation``)."""
+    animation = _Animation(figure, cell)
     for frame in range(count):
-        canvas.restore_region(background)
-        painter.paint(cell.frame_data(frame))
-        clock.draw(pixels, cell.clock_label(frame))
+        animation.draw(frame)
         yield frame
 
 
@@ -799,6 +914,7 @@ def render_motion(
     title: str | None = None,
     *,
     dpi: int | None = None,
+    workers: int | None = None,
 ) -> Path:
     """Return the path of a preview of ``motion`` written to ``out`` (format by its suffix).
 
@@ -812,6 +928,9 @@ def render_motion(
         skeleton: bone lengths for forward kinematics, default ``Skeleton.default()``.
         title: figure title, default the motion's source name and first hand description.
         dpi: resolution, default 80 for animations and 100 for strips.
+        workers: processes that draw a GIF's frames (forked copies of this one; the file is the
+            same whatever the number). Default: one per CPU core, at most 4, on Linux when
+            called from the main thread; otherwise 1.
 
     Raises:
         ValueError: unknown suffix, bad ``fps`` or ``max_frames``, an empty or non-finite motion.
@@ -835,15 +954,18 @@ def render_motion(
     stride = max(1, math.ceil(playback / _MAX_PLAYBACK_FPS - 1e-9))
     frames = np.arange(0, motion.num_frames, stride)
     scene = _scene(motion, skeleton or Skeleton.default(), frames)
-    dpi = dpi or _ANIMATION_DPI
-    figure, cell = _animation_figure(scene, title, dpi)
-    writer = _movie_writer(suffix, playback / stride)
+    figure, cell = _animation_figure(scene, title, dpi or _ANIMATION_DPI)
+    if suffix == ".gif":
+        count = frames.size
+        images = _GifFrames(_Animation(figure, cell), count, _gif_workers(count, workers)).images
+        with _atomic_path(out) as temporary:
+            _save_gif(images, temporary, playback / stride)
+        return out
+    writer = _mp4_writer(playback / stride)
     with (
-        matplotlib.rc_context({"animation.ffmpeg_path": _ffmpeg_executable()})
-        if suffix == ".mp4"
-        else matplotlib.rc_context(),
+        matplotlib.rc_context({"animation.ffmpeg_path": _ffmpeg_executable()}),
         _atomic_path(out) as temporary,
-        writer.saving(figure, str(temporary), dpi),
+        writer.saving(figure, str(temporary), figure.dpi),
     ):
         for _ in _blit_frames(figure, cell, frames.size):
             writer.grab_frame()

@@ -1,8 +1,8 @@
 """Print the seconds to write a preview of a 300-frame motion: GIF, MP4 and the PNG strip (medians).
 
 Each format is written ``--runs`` times in a fresh process (imports and motion excluded from
-the figure); beside the wall time it prints the process's CPU time (ffmpeg's own excluded), which
-a busy shared machine inflates less. With ``--old CHECKOUT`` (a second checkout, e.g. ``git worktree add /tmp/old HEAD``)
+the figure); beside the wall time it prints the CPU time of that process and of the processes it
+started (a GIF's drawing workers, MP4's ffmpeg), which a busy shared machine inflates less. With ``--old CHECKOUT`` (a second checkout, e.g. ``git worktree add /tmp/old HEAD``)
 the old renderer runs alternately with this one, so both see the same machine load, and the last
 line gives the ratios.
 
@@ -21,13 +21,16 @@ from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 _PROGRAM = """
-import sys, time
+import os, sys, time
 from both2hands.motion.demo import demo_motion
 from both2hands.render import render_motion
+def cpu():
+    times = os.times()  # this process and its children (reaped)
+    return times.user + times.system + times.children_user + times.children_system
 motion = demo_motion(num_frames=int(sys.argv[1]))
-start, cpu = time.perf_counter(), time.process_time()
+start, used = time.perf_counter(), cpu()
 render_motion(motion, sys.argv[2])
-print(time.perf_counter() - start, time.process_time() - cpu)
+print(time.perf_counter() - start, cpu() - used)
 """
 
 

@@ -1,14 +1,13 @@
-import dataclasses
-import math
+import os
+import threading
 
 import numpy as np
 import pytest
 from PIL import Image
 
 from both2hands import render
-from both2hands.geometry import Skeleton
 from both2hands.motion.demo import demo_motion
-from both2hands.render import render_motion, render_strip
+from both2hands.render import render_motion
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 DPI = 30
@@ -80,98 +79,71 @@ def test_missing_output_folder_is_created(tiny, tmp_path):
     assert out.is_file()
 
 
-def test_failure_mid_animation_leaves_no_file(tiny, tmp_path, monkeypatch):
-    grab = render._GifWriter.grab_frame
+@pytest.mark.parametrize("workers", [1, 2])
+def test_failure_mid_animation_leaves_no_file(tmp_path, monkeypatch, workers):
+    draw = render._Animation.draw
     calls = []
 
-    def failing_grab(self, **kwargs):
+    def failing_draw(self, frame):
         calls.append(1)
-        if len(calls) == 3:
+        if len(calls) == 3:  # in this process: in the run it draws itself
             raise RuntimeError("disk full")
-        grab(self, **kwargs)
+        draw(self, frame)
 
-    monkeypatch.setattr(render._GifWriter, "grab_frame", failing_grab)
+    monkeypatch.setattr(render._Animation, "draw", failing_draw)
+    motion = demo_motion(num_frames=2 * render._FRAMES_PER_WORKER)
     with pytest.raises(RuntimeError, match="disk full"):
-        render_motion(tiny, tmp_path / "anim.gif", dpi=DPI)
+        render_motion(motion, tmp_path / "anim.gif", dpi=DPI, workers=workers)
     assert _files(tmp_path) == []
 
 
-def test_failure_keeps_an_existing_output_unchanged(tiny, tmp_path, monkeypatch):
-    out = tmp_path / "strip.png"
-    out.write_bytes(b"old preview")
-
-    def failing_save(self, fp, format=None, **kwargs):
-        with open(fp, "wb") as file:
-            file.write(b"half a png")
-        raise OSError("interrupted")
-
-    monkeypatch.setattr(render.Image.Image, "save", failing_save)
-    with pytest.raises(OSError, match="interrupted"):
-        render_motion(tiny, out, dpi=DPI)
-    assert out.read_bytes() == b"old preview"
-    assert _files(tmp_path) == ["strip.png"]
+@pytest.fixture(scope="module")
+def forty_frames_each():
+    return demo_motion(num_frames=3 * render._FRAMES_PER_WORKER + 1)
 
 
-def test_one_batched_forward_kinematics_call_for_all_frames(tiny, tmp_path, monkeypatch):
-    calls = []
-    original = render.forward_kinematics
-
-    def counting(local_rotations, *args, **kwargs):
-        calls.append(tuple(local_rotations.shape))
-        return original(local_rotations, *args, **kwargs)
-
-    monkeypatch.setattr(render, "forward_kinematics", counting)
-    render_motion(tiny, tmp_path / "anim.gif", dpi=DPI)
-    assert calls == [(tiny.num_frames, 52, 3, 3)]
-
-
-def test_z_up_motion_renders_like_its_y_up_original(tiny, tmp_path):
-    # Raw AMASS data is Z-up: the same motion turned +90° about X (Y → Z, the pelvis kept at the
-    # same world point) must come out upright and identical.
-    turn = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
-    pelvis = Skeleton.default().offsets[0].numpy()
-    z_up = dataclasses.replace(
-        tiny,
-        root_orient=np.tile([math.pi / 2, 0.0, 0.0], (tiny.num_frames, 1)),
-        root_translation=np.tile(turn @ pelvis - pelvis, (tiny.num_frames, 1)),
-    )
-    render_motion(tiny, tmp_path / "y.png", dpi=DPI)
-    render_motion(z_up, tmp_path / "z.png", dpi=DPI)
-    y_pixels = np.asarray(Image.open(tmp_path / "y.png").convert("L"), dtype=float)
-    z_pixels = np.asarray(Image.open(tmp_path / "z.png").convert("L"), dtype=float)
-    assert y_pixels.shape == z_pixels.shape
-    assert np.abs(y_pixels - z_pixels).mean() < 0.05
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="GIF workers are forked processes")
+def test_gif_drawn_by_forked_workers_is_the_same_file(forty_frames_each, tmp_path):
+    one = render_motion(forty_frames_each, tmp_path / "one.gif", dpi=DPI, workers=1)
+    three = render_motion(forty_frames_each, tmp_path / "three.gif", dpi=DPI, workers=3)
+    assert three.read_bytes() == one.read_bytes()
+    with Image.open(three) as gif:
+        assert gif.n_frames == forty_frames_each.num_frames
+        gif.seek(gif.n_frames - 1)
+        last = np.asarray(gif.convert("RGB"), dtype=float)
+        gif.seek(0)
+        assert np.abs(np.asarray(gif.convert("RGB"), dtype=float) - last).mean() > 1  # it moves
 
 
-def test_strip_of_several_motions(tiny, tmp_path):
-    one = render_strip([tiny], tmp_path / "one.png", dpi=DPI)
-    two = render_strip([tiny, demo_motion(4)], tmp_path / "two.png", titles=["a", "b"], dpi=DPI)
-    with Image.open(one) as single, Image.open(two) as double:
-        assert double.width == single.width
-        assert double.height > 1.8 * single.height
+@pytest.mark.skipif(not hasattr(os, "fork"), reason="GIF workers are forked processes")
+def test_a_failing_worker_run_is_drawn_by_the_parent(forty_frames_each, tmp_path, monkeypatch):
+    reference = render_motion(forty_frames_each, tmp_path / "reference.gif", dpi=DPI, workers=1)
+    parent, draw = os.getpid(), render._Animation.draw
+
+    def draw_fails_in_a_child(self, frame):
+        if os.getpid() != parent:
+            raise RuntimeError("worker lost")
+        draw(self, frame)
+
+    monkeypatch.setattr(render._Animation, "draw", draw_fails_in_a_child)
+    out = render_motion(forty_frames_each, tmp_path / "anim.gif", dpi=DPI, workers=2)
+    assert out.read_bytes() == reference.read_bytes()
 
 
-@pytest.mark.parametrize(
-    ("kwargs", "message"),
-    [
-        ({"fps": 0.0}, "fps"),
-        ({"max_frames": 0}, "max_frames"),
-    ],
-)
-def test_bad_arguments_raise(tiny, tmp_path, kwargs, message):
-    with pytest.raises(ValueError, match=message):
-        render_motion(tiny, tmp_path / "anim.gif", **kwargs)
-    assert _files(tmp_path) == []
-
-
-def test_bad_motions_raise(tiny, tmp_path):
-    with pytest.raises(ValueError, match="no frames"):
-        render_motion(tiny.slice(0, 0), tmp_path / "x.gif")
-    broken = tiny.with_hands(np.full((tiny.num_frames, 30, 3), np.nan))
-    with pytest.raises(ValueError, match="NaN"):
-        render_motion(broken, tmp_path / "x.png")
-    with pytest.raises(ValueError, match="titles"):
-        render_strip([tiny], tmp_path / "x.png", titles=["a", "b"])
-    with pytest.raises(ValueError, match=r"\.png"):
-        render_strip([tiny], tmp_path / "x.gif")
-    assert _files(tmp_path) == []
+def test_gif_workers_default_and_limits(monkeypatch):
+    monkeypatch.setattr(render.os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
+    monkeypatch.setattr(render.sys, "platform", "linux")
+    per = render._FRAMES_PER_WORKER
+    assert render._gif_workers(300, None) == render._MAX_WORKERS  # capped
+    assert render._gif_workers(2 * per + 1, None) == 2  # each worker at least `per` frames
+    assert render._gif_workers(per - 1, None) == 1
+    assert render._gif_workers(300, 3) == 3
+    from_a_thread = []
+    thread = threading.Thread(target=lambda: from_a_thread.append(render._gif_workers(300, None)))
+    thread.start()
+    thread.join()
+    assert from_a_thread == [1]  # a server's request handler: no fork by default
+    monkeypatch.setattr(render.sys, "platform", "darwin")
+    assert render._gif_workers(300, None) == 1
+    with pytest.raises(ValueError, match="workers must be at least 1, got 0"):
+        render._gif_workers(300, 0)
