@@ -546,18 +546,25 @@ class _GifFrames:
         runs = [
             range(r[0], r[-1] + 1) for r in np.array_split(np.arange(1, count), workers) if r.size
         ]
-        forked: list[_ForkedRun] = []
+        forked: list[_ForkedRun | range] = []  # a range: a run this process draws itself
         try:
-            forked.extend(_ForkedRun(self, run) for run in runs[1:])
+            for run in runs[1:]:
+                try:
+                    forked.append(_ForkedRun(self, run))
+                except OSError:  # no process to be had (EAGAIN, ENOMEM): draw the run here
+                    forked.append(run)
             self.images = [self.palette]
             for run in runs[:1]:
                 self.images.extend(self.draw(run))
             while forked:
-                self.images.extend(forked[0].collect())
+                worker = forked[0]
+                run = worker.collect() if isinstance(worker, _ForkedRun) else self.draw(worker)
+                self.images.extend(run)
                 forked.pop(0)
         finally:
             for worker in forked:  # only after a failure here: nothing is left running
-                worker.discard()
+                if isinstance(worker, _ForkedRun):
+                    worker.discard()
 
     def _grab(self) -> Image.Image:
         # Decoded as RGB straight from the RGBA buffer (the "RGBX" unpacker skips alpha).
@@ -584,11 +591,11 @@ class _ForkedRun:
         self.frames, self.run = frames, run
         self.step = frames.size[0] * frames.size[1]
         self.buffer = mmap.mmap(-1, max(1, self.step * len(run)))
-        with warnings.catch_warnings():
-            # Python 3.12+ warns about forking a process that has threads (torch's, BLAS's):
-            # the child runs only the drawing below, which takes none of their locks.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            self.pid: int | None = os.fork()
+        try:
+            self.pid: int | None = self._fork()
+        except OSError:
+            self.buffer.close()
+            raise
         if self.pid == 0:  # the child: draw, write, and leave without running the parent's code
             status = 1
             try:
@@ -597,6 +604,14 @@ class _ForkedRun:
                 status = 0
             finally:
                 os._exit(status)
+
+    @staticmethod
+    def _fork() -> int:
+        with warnings.catch_warnings():
+            # Python 3.12+ warns about forking a process that has threads (torch's, BLAS's):
+            # the child runs only the drawing, which takes none of their locks.
+            warnings.simplefilter("ignore", DeprecationWarning)
+            return os.fork()
 
     def discard(self) -> None:
         """Stop the child if it still runs, wait for it and free its mapping."""

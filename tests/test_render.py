@@ -130,6 +130,19 @@ def test_a_failing_worker_run_is_drawn_by_the_parent(forty_frames_each, tmp_path
     assert out.read_bytes() == reference.read_bytes()
 
 
+def test_without_a_process_to_fork_the_caller_draws_every_run(
+    forty_frames_each, tmp_path, monkeypatch
+):
+    reference = render_motion(forty_frames_each, tmp_path / "reference.gif", dpi=DPI, workers=1)
+
+    def no_process():
+        raise BlockingIOError(11, "Resource temporarily unavailable")
+
+    monkeypatch.setattr(render.os, "fork", no_process)
+    out = render_motion(forty_frames_each, tmp_path / "anim.gif", dpi=DPI, workers=3)
+    assert out.read_bytes() == reference.read_bytes()
+
+
 def test_gif_workers_default_and_limits(monkeypatch):
     monkeypatch.setattr(render.os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
     monkeypatch.setattr(render.sys, "platform", "linux")
