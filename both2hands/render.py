@@ -553,9 +553,7 @@ class _GifFrames:
                     forked.append(_ForkedRun(self, run))
                 except OSError:  # no process to be had (EAGAIN, ENOMEM): draw the run here
                     forked.append(run)
-            self.images = [self.palette]
-            for run in runs[:1]:
-                self.images.extend(self.draw(run))
+            self.images = [self.palette, *(self.draw(runs[0]) if runs else ())]
             while forked:
                 worker = forked[0]
                 run = worker.collect() if isinstance(worker, _ForkedRun) else self.draw(worker)

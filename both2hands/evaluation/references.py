@@ -38,7 +38,7 @@ from both2hands.evaluation.shape_requests import requested_shape
 from both2hands.geometry import NUM_HAND_JOINTS
 from both2hands.motion import Motion
 from both2hands.motion.synthetic.coupling import sample_hand_style
-from both2hands.motion.synthetic.generator import render_hand_pose
+from both2hands.motion.synthetic.generator import frame_clock, render_hand_pose
 from both2hands.motion.synthetic.programs import HandProgram
 from both2hands.motion.synthetic.shapes import (
     GESTURE_NAMES,
@@ -129,7 +129,7 @@ def restyled_hands(
                 program = replace(program, style=sample_hand_style(rng))
             programs[side].append(program)
     hand_pose = render_hand_pose(programs, lengths, fps)
-    offsets = np.cumsum([0, *lengths])
+    offsets = frame_clock(lengths, fps)[0]
     return [hand_pose[offsets[k] : offsets[k + 1]] for k in range(len(records))]
 
 
