@@ -12,8 +12,11 @@ thread count per process, whatever the number of processes). It checks that ever
 wrote the same files, bit for bit, and ends with the line
 ``batch_fps_P=<frames/s> ... per_file_fps=<frames/s> speedup_P=<ratio> ...``.
 
-Usage: python scripts/bench_batch.py [--files 100] [--processes 1 2] [--baseline-files 10]
+Usage: python scripts/bench_batch.py [--files 100] [--processes 1 2] [--baseline-files 10] [--out record.json]
     [--checkpoint MODEL] [--threads N] [--files-per-batch 16] [--workdir DIR]
+
+``--out FILE`` also writes the run as JSON: the command, every printed line, the last line's
+figures and the machine (``both2hands.benchmarking``).
 """
 
 from __future__ import annotations
@@ -27,6 +30,9 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+from both2hands.benchmarking import recorded_run
+from both2hands.pipeline import DEFAULT_MODEL_PATH
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_BODY = REPO_ROOT / "examples" / "body.npz"
@@ -89,8 +95,15 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1, help="per process (default 1)")
     parser.add_argument("--checkpoint", type=Path, default=None, help="default: the shipped model")
     parser.add_argument("--workdir", type=Path, default=None, help="default: a temporary folder")
+    parser.add_argument(
+        "--out", type=Path, default=None, help="also write this run's record as JSON"
+    )
     args = parser.parse_args(argv)
-    with tempfile.TemporaryDirectory() as temporary:
+    model = args.checkpoint or DEFAULT_MODEL_PATH
+    with (
+        recorded_run(args.out, "bench_batch", argv, model=model),
+        tempfile.TemporaryDirectory() as temporary,
+    ):
         work = args.workdir or Path(temporary)
         lengths = write_bodies(work / "bodies", args.files, args.min_frames, args.max_frames)
         frames = sum(lengths.values())

@@ -12,10 +12,13 @@ wall time; the stage-one lines also give the median CPU time of the process (all
 which is what a busy machine inflates least. PSS: perceptual encoding, prototype retrieval, the
 6-step prior chain, the generator and the temporal smoothing.
 
-    python scripts/bench_bilateral.py [--threads N] [--repeats R] [--train-steps S]
+    python scripts/bench_bilateral.py [--threads N] [--repeats R] [--train-steps S] [--out record.json]
 
 ``--train-steps S`` also times S stage-one training steps of the paper recipe (batch 64 windows,
 all losses, generator and discriminator updates) and prints the median seconds per step.
+
+``--out FILE`` also writes the run as JSON: the command, every printed line, the last line's
+figures and the machine (``both2hands.benchmarking``).
 """
 
 from __future__ import annotations
@@ -24,12 +27,14 @@ import argparse
 import statistics
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 import torch
 
 from bilateral.config import BilateralConfig
 from bilateral.data import BilateralStats
 from bilateral.model import BilateralModel, build_networks
+from both2hands.benchmarking import recorded_run
 
 
 def _median_ms(function: Callable[[], object], repeats: int) -> float:
@@ -87,53 +92,59 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--repeats", type=int, default=20)
     parser.add_argument("--train-steps", type=int, default=0)
-    args = parser.parse_args(argv)
-    torch.set_num_threads(args.threads)
-    torch.manual_seed(0)
-    config = BilateralConfig()  # the paper's sizes
-    body, hands = torch.randn(1000, 24), torch.randn(1000, 90)
-    model = BilateralModel(config, BilateralStats.fit(body, hands), build_networks(config))
-    stage_one = model.networks["stage_one"]
-    parameters = sum(p.numel() for p in stage_one.parameters())
-    print(f"threads={args.threads} stage-one parameters={parameters:,} window={config.window}")
-    results = {}
-    for batch in (1, 16):
-        windows = torch.randn(batch, config.window, 24)
-        with torch.no_grad():
-            wall, cpu = _median_wall_and_cpu_ms(lambda w=windows: stage_one(w), args.repeats)
-            per_hand = _median_wall_and_cpu_ms(
-                lambda w=windows: stage_one._forward_per_hand(w), args.repeats
-            )
-        stage = wall / batch
-        with torch.no_grad():
-            path = "paired" if stage_one._pairs_hands(windows) else "per-hand"
-        print(
-            f"batch={batch}: stage one, per-hand path (training's) {per_hand[0] / batch:.2f} "
-            f"ms/seq (CPU {per_hand[1] / batch:.2f} ms)"
-        )
-        initial = torch.randn(batch, config.window, 90)
-        pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
-        print(
-            f"batch={batch}: stage one, inference path ({path}) {stage:.2f} ms/seq "
-            f"(CPU {cpu / batch:.2f} ms), "
-            f"PSS {pss:.2f} ms/sample (64 frames)"
-        )
-        results[batch] = (stage, pss)
-    from bilateral.checkpoint import load_bilateral_model
-
-    shipped = load_bilateral_model()
-    windows = torch.randn(1, shipped.config.window, 24)
-    with torch.no_grad():
-        stage = _median_ms(lambda: shipped.networks["stage_one"](windows), args.repeats)
-    pss = _median_ms(lambda: _pss(shipped, torch.randn(1, shipped.config.window, 90)), args.repeats)
-    print(
-        f"shipped model (C = {shipped.config.stage_one.dim}), batch=1: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample"
+    parser.add_argument(
+        "--out", type=Path, default=None, help="also write this run's record as JSON"
     )
-    if args.train_steps:
-        seconds = _train_step_seconds(config, model.networks, args.train_steps)
-        print(f"paper recipe stage-one training step (batch 64): {seconds:.2f} s")
-    stage, pss = results[1]
-    print(f"stage1_ms_per_seq={stage:.2f} pss_ms_per_sample={pss:.2f}")
+    args = parser.parse_args(argv)
+    with recorded_run(args.out, "bench_bilateral", argv):
+        torch.set_num_threads(args.threads)
+        torch.manual_seed(0)
+        config = BilateralConfig()  # the paper's sizes
+        body, hands = torch.randn(1000, 24), torch.randn(1000, 90)
+        model = BilateralModel(config, BilateralStats.fit(body, hands), build_networks(config))
+        stage_one = model.networks["stage_one"]
+        parameters = sum(p.numel() for p in stage_one.parameters())
+        print(f"threads={args.threads} stage-one parameters={parameters:,} window={config.window}")
+        results = {}
+        for batch in (1, 16):
+            windows = torch.randn(batch, config.window, 24)
+            with torch.no_grad():
+                wall, cpu = _median_wall_and_cpu_ms(lambda w=windows: stage_one(w), args.repeats)
+                per_hand = _median_wall_and_cpu_ms(
+                    lambda w=windows: stage_one._forward_per_hand(w), args.repeats
+                )
+            stage = wall / batch
+            with torch.no_grad():
+                path = "paired" if stage_one._pairs_hands(windows) else "per-hand"
+            print(
+                f"batch={batch}: stage one, per-hand path (training's) {per_hand[0] / batch:.2f} "
+                f"ms/seq (CPU {per_hand[1] / batch:.2f} ms)"
+            )
+            initial = torch.randn(batch, config.window, 90)
+            pss = _median_ms(lambda h=initial: _pss(model, h), args.repeats) / batch
+            print(
+                f"batch={batch}: stage one, inference path ({path}) {stage:.2f} ms/seq "
+                f"(CPU {cpu / batch:.2f} ms), "
+                f"PSS {pss:.2f} ms/sample (64 frames)"
+            )
+            results[batch] = (stage, pss)
+        from bilateral.checkpoint import load_bilateral_model
+
+        shipped = load_bilateral_model()
+        windows = torch.randn(1, shipped.config.window, 24)
+        with torch.no_grad():
+            stage = _median_ms(lambda: shipped.networks["stage_one"](windows), args.repeats)
+        pss = _median_ms(
+            lambda: _pss(shipped, torch.randn(1, shipped.config.window, 90)), args.repeats
+        )
+        print(
+            f"shipped model (C = {shipped.config.stage_one.dim}), batch=1: stage one {stage:.2f} ms/seq, PSS {pss:.2f} ms/sample"
+        )
+        if args.train_steps:
+            seconds = _train_step_seconds(config, model.networks, args.train_steps)
+            print(f"paper recipe stage-one training step (batch 64): {seconds:.2f} s")
+        stage, pss = results[1]
+        print(f"stage1_ms_per_seq={stage:.2f} pss_ms_per_sample={pss:.2f}")
 
 
 if __name__ == "__main__":

@@ -6,6 +6,10 @@ from that checkout too, alternating with this one, so both see the same machine 
 line then gives the ratio. ``--render x.gif`` adds a preview to the command.
 
 Usage: python scripts/bench_generate.py [--runs 5] [--old /tmp/old] [--render /tmp/x.gif]
+       [--out record.json]
+
+``--out FILE`` also writes the run as JSON: the command, every printed line, the last line's
+figures and the machine (``both2hands.benchmarking``).
 """
 
 from __future__ import annotations
@@ -19,6 +23,9 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+
+from both2hands.benchmarking import recorded_run
+from both2hands.pipeline import DEFAULT_MODEL_PATH
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 EXAMPLE_BODY = REPO_ROOT / "examples" / "body.npz"
@@ -58,39 +65,44 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--text", default="make a fist")
     parser.add_argument("--render", type=Path, default=None, help="also write this preview")
     parser.add_argument("--checkpoint", type=Path, default=None, help="model folder")
-    args = parser.parse_args(argv)
-
-    with tempfile.TemporaryDirectory() as folder:
-        arguments = ["generate", "--text", args.text, "--body", str(args.body.resolve())]
-        arguments += ["--out", str(Path(folder) / "hands.npz"), "--verbose", "--quiet"]
-        if args.render is not None:
-            arguments += ["--render", str(args.render.resolve())]
-        if args.checkpoint is not None:
-            arguments += ["--checkpoint", str(args.checkpoint.resolve())]
-        checkouts = {"new": REPO_ROOT}
-        if args.old is not None:
-            checkouts["old"] = args.old.resolve()
-        runs: dict[str, list] = {name: [] for name in checkouts}
-        for _ in range(args.runs):
-            for name, checkout in checkouts.items():
-                runs[name].append(_run_once(checkout, arguments))
-
-    print(f"command: both2hands {' '.join(arguments)}")
-    print(
-        f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
-        f"cpus={os.cpu_count()}, load average {os.getloadavg()[0]:.2f}"
+    parser.add_argument(
+        "--out", type=Path, default=None, help="also write this run's record as JSON"
     )
-    walls = {}
-    for name, checkout in checkouts.items():
-        walls[name], line = _summary(runs[name])
-        print(f"{name} ({checkout}), median of {args.runs}: {line}")
-    if "old" in walls:
+    args = parser.parse_args(argv)
+    with recorded_run(
+        args.out, "bench_generate", argv, model=args.checkpoint or DEFAULT_MODEL_PATH
+    ):
+        with tempfile.TemporaryDirectory() as folder:
+            arguments = ["generate", "--text", args.text, "--body", str(args.body.resolve())]
+            arguments += ["--out", str(Path(folder) / "hands.npz"), "--verbose", "--quiet"]
+            if args.render is not None:
+                arguments += ["--render", str(args.render.resolve())]
+            if args.checkpoint is not None:
+                arguments += ["--checkpoint", str(args.checkpoint.resolve())]
+            checkouts = {"new": REPO_ROOT}
+            if args.old is not None:
+                checkouts["old"] = args.old.resolve()
+            runs: dict[str, list] = {name: [] for name in checkouts}
+            for _ in range(args.runs):
+                for name, checkout in checkouts.items():
+                    runs[name].append(_run_once(checkout, arguments))
+
+        print(f"command: both2hands {' '.join(arguments)}")
         print(
-            f"generate_s={walls['new']:.2f} old_s={walls['old']:.2f} "
-            f"speedup={walls['old'] / walls['new']:.2f}"
+            f"threads: OMP_NUM_THREADS={os.environ.get('OMP_NUM_THREADS', 'unset')}, "
+            f"cpus={os.cpu_count()}, load average {os.getloadavg()[0]:.2f}"
         )
-    else:
-        print(f"generate_s={walls['new']:.2f}")
+        walls = {}
+        for name, checkout in checkouts.items():
+            walls[name], line = _summary(runs[name])
+            print(f"{name} ({checkout}), median of {args.runs}: {line}")
+        if "old" in walls:
+            print(
+                f"generate_s={walls['new']:.2f} old_s={walls['old']:.2f} "
+                f"speedup={walls['old'] / walls['new']:.2f}"
+            )
+        else:
+            print(f"generate_s={walls['new']:.2f}")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,10 @@ the old renderer runs alternately with this one, so both see the same machine lo
 line gives the ratios.
 
 Usage: python scripts/bench_render.py [--runs 3] [--frames 300] [--old /tmp/old] [--formats gif,png]
+       [--out record.json]
+
+``--out FILE`` also writes the run as JSON: the command, every printed line, the last line's
+figures and the machine (``both2hands.benchmarking``).
 """
 
 from __future__ import annotations
@@ -18,6 +22,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from both2hands.benchmarking import recorded_run
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
 _PROGRAM = """
@@ -54,40 +60,45 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--frames", type=int, default=300)
     parser.add_argument("--old", type=Path, default=None, help="a checkout of the old code")
     parser.add_argument("--formats", default="gif,mp4,png", help="comma-separated suffixes")
-    args = parser.parse_args(argv)
-
-    checkouts = {"new": REPO_ROOT}
-    if args.old is not None:
-        checkouts["old"] = args.old.resolve()
-    formats = [name.strip().lstrip(".") for name in args.formats.split(",") if name.strip()]
-    times: dict[tuple[str, str], list[tuple[float, float]]] = {}
-    with tempfile.TemporaryDirectory() as folder:
-        for _ in range(args.runs):
-            for suffix in formats:
-                for name, checkout in checkouts.items():
-                    out = Path(folder) / f"{name}.{suffix}"
-                    times.setdefault((name, suffix), []).append(
-                        _seconds(checkout, args.frames, out)
-                    )
-    print(
-        f"motion: demo_motion({args.frames} frames at 30 fps); OMP_NUM_THREADS="
-        f"{os.environ.get('OMP_NUM_THREADS', 'unset')}, load average {os.getloadavg()[0]:.2f}"
+    parser.add_argument(
+        "--out", type=Path, default=None, help="also write this run's record as JSON"
     )
-    medians = {key: statistics.median(wall for wall, _ in values) for key, values in times.items()}
-    cpu = {key: statistics.median(c for _, c in values) for key, values in times.items()}
-    for name, checkout in checkouts.items():
-        row = ", ".join(
-            f"{suffix} {medians[name, suffix]:.2f} s (cpu {cpu[name, suffix]:.2f} s)"
-            for suffix in formats
+    args = parser.parse_args(argv)
+    with recorded_run(args.out, "bench_render", argv):
+        checkouts = {"new": REPO_ROOT}
+        if args.old is not None:
+            checkouts["old"] = args.old.resolve()
+        formats = [name.strip().lstrip(".") for name in args.formats.split(",") if name.strip()]
+        times: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        with tempfile.TemporaryDirectory() as folder:
+            for _ in range(args.runs):
+                for suffix in formats:
+                    for name, checkout in checkouts.items():
+                        out = Path(folder) / f"{name}.{suffix}"
+                        times.setdefault((name, suffix), []).append(
+                            _seconds(checkout, args.frames, out)
+                        )
+        print(
+            f"motion: demo_motion({args.frames} frames at 30 fps); OMP_NUM_THREADS="
+            f"{os.environ.get('OMP_NUM_THREADS', 'unset')}, load average {os.getloadavg()[0]:.2f}"
         )
-        print(f"{name} ({checkout}), median of {args.runs}: {row}")
-    summary = [f"{suffix}_s={medians['new', suffix]:.3f}" for suffix in formats]
-    if "old" in checkouts:
-        summary += [
-            f"{suffix}_speedup={medians['old', suffix] / medians['new', suffix]:.1f}"
-            for suffix in formats
-        ]
-    print(" ".join(summary))
+        medians = {
+            key: statistics.median(wall for wall, _ in values) for key, values in times.items()
+        }
+        cpu = {key: statistics.median(c for _, c in values) for key, values in times.items()}
+        for name, checkout in checkouts.items():
+            row = ", ".join(
+                f"{suffix} {medians[name, suffix]:.2f} s (cpu {cpu[name, suffix]:.2f} s)"
+                for suffix in formats
+            )
+            print(f"{name} ({checkout}), median of {args.runs}: {row}")
+        summary = [f"{suffix}_s={medians['new', suffix]:.3f}" for suffix in formats]
+        if "old" in checkouts:
+            summary += [
+                f"{suffix}_speedup={medians['old', suffix] / medians['new', suffix]:.1f}"
+                for suffix in formats
+            ]
+        print(" ".join(summary))
 
 
 if __name__ == "__main__":

@@ -17,19 +17,25 @@ The text branch reads "make a fist" encoded as the pipeline encodes it
 paper's CLIP ViT-L/14), by a random open_clip tower of the same width (``tiny-clip``: CLIP's
 tokenizer, so the same tokens). Encoding is not timed.
 
-Usage: python scripts/bench_sampling.py [--paper-steps 1000] [--fast-steps 20] [--device cpu]
+Usage: python scripts/bench_sampling.py [--paper-steps 1000] [--fast-steps 20] [--device cpu] [--runs 1]
+    [--out record.json]
     [--configs paper default]   # names in configs/both2hands or YAML files with a model: section
+
+``--out FILE`` also writes the run as JSON: the command, every printed line, the last line's
+figures and the machine (``both2hands.benchmarking``).
 """
 
 from __future__ import annotations
 
 import argparse
+import statistics
 import time
 from pathlib import Path
 
 import torch
 import yaml
 
+from both2hands.benchmarking import recorded_run
 from both2hands.checkpoint import ModelConfig
 from both2hands.config import config_from_dict
 from both2hands.diffusion import MotionDiffusion
@@ -108,49 +114,62 @@ def main(argv: list[str] | None = None) -> None:
         "--fast-steps", type=int, default=20, help="DPM-Solver++ steps of the fast path"
     )
     parser.add_argument("--device", default="cpu")
+    parser.add_argument("--runs", type=int, default=1, help="times each procedure is timed")
     parser.add_argument(
         "--configs",
         nargs="+",
         default=["paper", "default"],
         help="model sizes: names in configs/both2hands or YAML files with a model: section",
     )
+    parser.add_argument(
+        "--out", type=Path, default=None, help="also write this run's record as JSON"
+    )
     args = parser.parse_args(argv)
-
-    procedures = [("paper", "ddpm", args.paper_steps), ("ddim", "ddim", 50), ("dpm", "dpm", 20)]
-    fast = "dpm"
-    if args.fast_steps != 20:
-        procedures.append(("fast", "dpm", args.fast_steps))
-        fast = "fast"
-    print(f"device {args.device}, {torch.get_num_threads()} threads, batch 1, one window")
-    speedups = []
-    for size in args.configs:
-        config = _model_config(size)
-        torch.manual_seed(0)
-        networks = {
-            "body_denoiser": HandDenoiser(config.body_denoiser),
-            "text_denoiser": HandDenoiser(config.text_denoiser),
-            "blender": CrossAttentionBlender(config.blender),
-        }
-        networks = {name: network.to(args.device).eval() for name, network in networks.items()}
-        text, encoder = _text_input(config, networks["text_denoiser"])
-        text = text.to(args.device)
-        _time_procedure(config, networks, text, "dpm", 2, args.device)  # warm-up
-        seconds = {
-            name: _time_procedure(config, networks, text, sampler, steps, args.device)
-            for name, sampler, steps in procedures
-        }
-        width = config.body_denoiser.latent_dim
-        print(
-            f"{Path(size).stem} model (d={width}, N={config.body_denoiser.num_layers}, "
-            f"{config.window} frames, text {tuple(text.shape[1:])} from {encoder}):"
-        )
-        for name, sampler, steps in procedures:
-            ratio = seconds["paper"] / seconds[name]
+    with recorded_run(args.out, "bench_sampling", argv):
+        procedures = [("paper", "ddpm", args.paper_steps), ("ddim", "ddim", 50), ("dpm", "dpm", 20)]
+        fast = "dpm"
+        if args.fast_steps != 20:
+            procedures.append(("fast", "dpm", args.fast_steps))
+            fast = "fast"
+        print(f"device {args.device}, {torch.get_num_threads()} threads, batch 1, one window")
+        speedups = []
+        for size in args.configs:
+            config = _model_config(size)
+            torch.manual_seed(0)
+            networks = {
+                "body_denoiser": HandDenoiser(config.body_denoiser),
+                "text_denoiser": HandDenoiser(config.text_denoiser),
+                "blender": CrossAttentionBlender(config.blender),
+            }
+            networks = {name: network.to(args.device).eval() for name, network in networks.items()}
+            text, encoder = _text_input(config, networks["text_denoiser"])
+            text = text.to(args.device)
+            _time_procedure(config, networks, text, "dpm", 2, args.device)  # warm-up
+            # Each run times every procedure once, in turn, so load hits them alike; the ratios
+            # are taken within a run.
+            runs = [
+                {
+                    name: _time_procedure(config, networks, text, sampler, steps, args.device)
+                    for name, sampler, steps in procedures
+                }
+                for _ in range(args.runs)
+            ]
+            width = config.body_denoiser.latent_dim
             print(
-                f"  {name:5s} ({sampler}-{steps}, 2 branches + 3 blends): {seconds[name]:8.3f} s/sample  x{ratio:.1f}"
+                f"{Path(size).stem} model (d={width}, N={config.body_denoiser.num_layers}, "
+                f"{config.window} frames, text {tuple(text.shape[1:])} from {encoder}), "
+                f"median of {args.runs} run(s) (range):"
             )
-        speedups.append(seconds["paper"] / seconds[fast])
-    print(f"speedup_vs_paper={speedups[-1]:.1f} paper_size_speedup={speedups[0]:.1f}")
+            for name, sampler, steps in procedures:
+                times = [run[name] for run in runs]
+                ratios = [run["paper"] / run[name] for run in runs]
+                print(
+                    f"  {name:5s} ({sampler}-{steps}, 2 branches + 3 blends): "
+                    f"{statistics.median(times):8.3f} s/sample ({min(times):.3f}-{max(times):.3f})"
+                    f"  x{statistics.median(ratios):.1f} ({min(ratios):.1f}-{max(ratios):.1f})"
+                )
+            speedups.append(statistics.median(run["paper"] / run[fast] for run in runs))
+        print(f"speedup_vs_paper={speedups[-1]:.1f} paper_size_speedup={speedups[0]:.1f}")
 
 
 if __name__ == "__main__":

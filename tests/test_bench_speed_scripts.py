@@ -3,6 +3,7 @@ tiny inputs, one run, this checkout standing in for the old one."""
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 
@@ -30,9 +31,11 @@ def test_bench_generate_times_both_checkouts_and_their_parts(
     assert new > 0 and old > 0 and abs(ratio - old / new) < 0.01 + 0.01 * ratio
 
 
-def test_bench_render_times_the_preview_in_both_checkouts(load_script, capsys) -> None:
+def test_bench_render_times_the_preview_in_both_checkouts(load_script, capsys, tmp_path) -> None:
+    out = tmp_path / "render.json"
     load_script("bench_render").main(
         ["--runs", "1", "--frames", "3", "--formats", "gif", "--old", str(REPO_ROOT)]
+        + ["--out", str(out)]
     )
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("motion: demo_motion(3 frames at 30 fps)")
@@ -44,3 +47,6 @@ def test_bench_render_times_the_preview_in_both_checkouts(load_script, capsys) -
         ), line
     summary = re.fullmatch(rf"gif_s=({NUMBER}) gif_speedup=({NUMBER})", lines[-1])
     assert summary is not None and float(summary[1]) > 0, lines[-1]
+    record = json.loads(out.read_text())
+    assert record["output"] == lines
+    assert record["summary"] == {"gif_s": float(summary[1]), "gif_speedup": float(summary[2])}

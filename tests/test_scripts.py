@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 import yaml
 from PIL import Image
 
@@ -48,8 +49,13 @@ def test_bench_bilateral_prints_both_batches_and_the_summary_line(load_script, c
     assert stage == inference[1] and 0 < stage < math.inf and 0 < pss < math.inf
 
 
-def test_bench_kinematics_matches_smplx_and_prints_the_speedup(load_script, capsys) -> None:
-    load_script("bench_kinematics").main(["--batch", "2", "--frames", "3", "--repeats", "1"])
+def test_bench_kinematics_matches_smplx_and_prints_the_speedup(
+    load_script, capsys, tmp_path
+) -> None:
+    out = tmp_path / "kinematics.json"
+    load_script("bench_kinematics").main(
+        ["--batch", "2", "--frames", "3", "--repeats", "1", "--out", str(out)]
+    )
     lines = capsys.readouterr().out.splitlines()
     assert lines[0].startswith("input: 2 x 3 frames x 52 joints")
     assert lines[1].startswith("both2hands.forward_kinematics: ")
@@ -58,6 +64,9 @@ def test_bench_kinematics_matches_smplx_and_prints_the_speedup(load_script, caps
     assert lines[3].startswith("max |difference|") and difference < 1e-4
     speedup = float(lines[-1].removeprefix("speedup_vs_smplx="))
     assert 0 < speedup < math.inf
+    record = json.loads(out.read_text())
+    assert record["summary"] == {"speedup_vs_smplx": speedup} and record["output"] == lines
+    assert record["machine"]["torch_threads"] == torch.get_num_threads()
 
 
 def _write_model_yaml(path: Path, text_denoiser: dict, text_encoder: dict) -> Path:
@@ -88,31 +97,49 @@ def test_bench_sampling_feeds_each_text_denoiser_its_own_input(
         ["--paper-steps", "3", "--configs", str(sentence), str(tokens)]
     )
     lines = capsys.readouterr().out.splitlines()
-    assert lines[1] == "sentence model (d=16, N=1, 8 frames, text (16,) from tiny-clip stand-in):"
-    assert lines[5] == "tokens model (d=16, N=1, 8 frames, text (7, 16) from tiny-clip):"
+    runs = ", median of 1 run(s) (range):"
+    assert (
+        lines[1]
+        == f"sentence model (d=16, N=1, 8 frames, text (16,) from tiny-clip stand-in){runs}"
+    )
+    assert lines[5] == f"tokens model (d=16, N=1, 8 frames, text (7, 16) from tiny-clip){runs}"
     for header in (1, 5):
         rows = lines[header + 1 : header + 4]
         labels = [row.split("(")[1].split(",")[0] for row in rows]
         assert labels == ["ddpm-3", "ddim-50", "dpm-20"]
         seconds = [_numbers(row.split(":")[1])[0] for row in rows]
-        assert all(0 < s < math.inf for s in seconds) and rows[0].endswith("x1.0")
+        assert all(0 < s < math.inf for s in seconds) and rows[0].endswith("x1.0 (1.0-1.0)")
     # The last line: the last and the first model's DPM-Solver++ ratios, printed on their rows.
-    first_dpm = lines[4].rsplit("x", 1)[1]
     assert lines[-1] == (
-        f"speedup_vs_paper={rows[2].rsplit('x', 1)[1]} paper_size_speedup={first_dpm}"
+        f"speedup_vs_paper={_ratio(rows[2])} paper_size_speedup={_ratio(lines[4])}"
     )
     assert len(lines) == 10
 
 
+def _ratio(row: str) -> str:
+    """Return the median ratio ``x<median> (<min>-<max>)`` printed at the end of a sampler row."""
+    match = re.search(rf"x({NUMBER}) \(({NUMBER})-({NUMBER})\)$", row)
+    assert match is not None, row
+    median, low, high = (float(value) for value in match.groups())
+    assert low <= median <= high
+    return match[1]
+
+
 def test_bench_sampling_fast_path_steps_set_the_last_line(load_script, capsys, tmp_path) -> None:
+    """Two runs, the fast path at 2 steps, and the run's record written with --out."""
     sentence = _write_model_yaml(tmp_path / "sentence.yaml", {}, {"name": "clip-vit-l-14"})
-    load_script("bench_sampling").main(
-        ["--paper-steps", "3", "--fast-steps", "2", "--configs", str(sentence)]
-    )
+    arguments = ["--paper-steps", "3", "--fast-steps", "2", "--configs", str(sentence)]
+    arguments += ["--runs", "2", "--out", str(tmp_path / "record.json")]
+    load_script("bench_sampling").main(arguments)
     lines = capsys.readouterr().out.splitlines()
+    assert lines[1].endswith(", median of 2 run(s) (range):")
     assert lines[5].split("(")[1].split(",")[0] == "dpm-2"  # the fast path's row
-    fast = lines[5].rsplit("x", 1)[1]
+    fast = _ratio(lines[5])
     assert lines[-1] == f"speedup_vs_paper={fast} paper_size_speedup={fast}"
+    record = json.loads((tmp_path / "record.json").read_text())
+    assert record["output"] == lines
+    assert record["summary"] == {"speedup_vs_paper": float(fast), "paper_size_speedup": float(fast)}
+    assert record["command"].startswith("python scripts/bench_sampling.py --paper-steps 3 ")
 
 
 def test_bench_synthetic_times_the_dataset_and_prints_its_statistics(load_script, capsys) -> None:
