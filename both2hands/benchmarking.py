@@ -9,7 +9,8 @@ traced to the command, the code, the model and the machine behind it::
         ...  # print as usual; the last line printed is the summary
 
 The record holds the command line, the summary figures (as numbers), every printed line, the
-machine (CPU model, cores, load average before and after, torch version and threads), the git
+machine (CPU model, cores, load average before and after, torch version and threads, and a
+yardstick: its single-thread matrix-product speed, ``reference_gflops``), the git
 commit of the checkout and, for the files or folders passed as ``paths``, their SHA-256 digests
 (``both2hands.evaluation.provenance``).
 """
@@ -30,7 +31,7 @@ from contextlib import contextmanager, redirect_stdout
 from pathlib import Path
 from typing import Any
 
-__all__ = ["machine_info", "parse_summary", "recorded_run"]
+__all__ = ["machine_info", "parse_summary", "recorded_run", "reference_gflops"]
 
 _REPO_ROOT = Path(__file__).resolve().parents[1]
 _PAIR = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)=(\S+)")
@@ -106,6 +107,32 @@ def machine_info() -> dict[str, Any]:
     return info
 
 
+def reference_gflops(size: int = 512, repeats: int = 15) -> float:
+    """Return this machine's single-thread float32 matrix-product speed now (GFLOP/s).
+
+    A yardstick recorded beside every benchmark: machines of one kind, and one machine from day
+    to day, differ, and figures of two records compare only as far as their yardsticks agree.
+    """
+    import torch
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        generator = torch.Generator().manual_seed(0)
+        a = torch.randn(size, size, generator=generator)
+        b = torch.randn(size, size, generator=generator)
+        torch.mm(a, b)  # warm-up
+        seconds = []
+        for _ in range(repeats):
+            start = time.perf_counter()
+            torch.mm(a, b)
+            seconds.append(time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(threads)
+    seconds.sort()
+    return round(2 * size**3 / seconds[len(seconds) // 2] / 1e9, 1)
+
+
 class _Tee(io.TextIOBase):
     """Write through to a stream and keep a copy of what was written."""
 
@@ -154,7 +181,11 @@ def recorded_run(
     if not lines:
         raise ValueError(f"{script}: the benchmark printed nothing, so {out} was not written.")
     after = machine_info()
-    machine = {**after, "load_average_before": before.get("load_average")}
+    machine = {
+        **after,
+        "load_average_before": before.get("load_average"),
+        "reference_gflops": reference_gflops(),
+    }
     record = {
         "script": f"scripts/{script}.py",
         "command": shlex.join(["python", f"scripts/{script}.py", *arguments]),

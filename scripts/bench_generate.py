@@ -3,7 +3,8 @@
 Each run is a fresh process (imports included), as a user starts it. With ``--old CHECKOUT`` (a
 second checkout of the project, e.g. ``git worktree add /tmp/old HEAD``) the same command runs
 from that checkout too, alternating with this one, so both see the same machine load; the last
-line then gives the ratio. ``--render x.gif`` adds a preview to the command.
+line then gives the ratio. Each turn also times ``python -c "import torch"`` alone: the floor
+under the command's start-up on this machine at that moment. ``--render x.gif`` adds a preview to the command.
 
 Usage: python scripts/bench_generate.py [--runs 5] [--old /tmp/old] [--render /tmp/x.gif]
        [--out record.json]
@@ -47,6 +48,13 @@ def _run_once(checkout: Path, arguments: list[str]) -> tuple[float, dict[str, fl
     return wall, {name: float(seconds) for name, seconds in _TIMING.findall(line)}
 
 
+def _import_torch_seconds() -> float:
+    """Return the wall seconds of a fresh ``python -c "import torch"``."""
+    start = time.perf_counter()
+    subprocess.run([sys.executable, "-c", "import torch"], check=True, env=dict(os.environ))
+    return time.perf_counter() - start
+
+
 def _summary(runs: list[tuple[float, dict[str, float]]]) -> tuple[float, str]:
     """Return the median wall time and a line of the median parts (the rest: start-up)."""
     wall = statistics.median(run[0] for run in runs)
@@ -83,9 +91,11 @@ def main(argv: list[str] | None = None) -> None:
             if args.old is not None:
                 checkouts["old"] = args.old.resolve()
             runs: dict[str, list] = {name: [] for name in checkouts}
+            floor = []  # `import torch` alone, in the same turns: what the command cannot beat
             for _ in range(args.runs):
                 for name, checkout in checkouts.items():
                     runs[name].append(_run_once(checkout, arguments))
+                floor.append(_import_torch_seconds())
 
         print(f"command: both2hands {' '.join(arguments)}")
         print(
@@ -96,13 +106,12 @@ def main(argv: list[str] | None = None) -> None:
         for name, checkout in checkouts.items():
             walls[name], line = _summary(runs[name])
             print(f"{name} ({checkout}), median of {args.runs}: {line}")
+        torch_s = statistics.median(floor)
+        print(f"python -c 'import torch' alone, median of {args.runs}: {torch_s:.2f} s")
+        summary = f"generate_s={walls['new']:.2f}"
         if "old" in walls:
-            print(
-                f"generate_s={walls['new']:.2f} old_s={walls['old']:.2f} "
-                f"speedup={walls['old'] / walls['new']:.2f}"
-            )
-        else:
-            print(f"generate_s={walls['new']:.2f}")
+            summary += f" old_s={walls['old']:.2f} speedup={walls['old'] / walls['new']:.2f}"
+        print(f"{summary} import_torch_s={torch_s:.2f}")
 
 
 if __name__ == "__main__":

@@ -25,10 +25,16 @@ def test_bench_generate_times_both_checkouts_and_their_parts(
         # The parts the command printed with --verbose, and the start-up before them.
         for part in ("start-up and imports", "load", "encode", "sample", "write"):
             assert re.search(rf"{part} {NUMBER}", line), (part, line)
-    summary = re.fullmatch(rf"generate_s=({NUMBER}) old_s=({NUMBER}) speedup=({NUMBER})", lines[-1])
+    floor = re.fullmatch(rf"python -c 'import torch' alone, median of 1: ({NUMBER}) s", lines[4])
+    assert floor is not None, lines[4]
+    summary = re.fullmatch(
+        rf"generate_s=({NUMBER}) old_s=({NUMBER}) speedup=({NUMBER}) import_torch_s=({NUMBER})",
+        lines[-1],
+    )
     assert summary is not None, lines[-1]
-    new, old, ratio = (float(value) for value in summary.groups())
+    new, old, ratio, torch_s = (float(value) for value in summary.groups())
     assert new > 0 and old > 0 and abs(ratio - old / new) < 0.01 + 0.01 * ratio
+    assert torch_s == float(floor[1]) and 0 < torch_s < new
 
 
 def test_bench_render_times_the_preview_in_both_checkouts(load_script, capsys, tmp_path) -> None:

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from both2hands.benchmarking import parse_summary, recorded_run
+from both2hands.benchmarking import parse_summary, recorded_run, reference_gflops
 
 
 def test_summary_line_values_become_numbers_and_nan_becomes_null() -> None:
@@ -45,6 +45,7 @@ def test_record_holds_the_command_output_summary_machine_and_digests(tmp_path, c
     assert machine["cores"] >= 1 and isinstance(machine["cpu"], str)
     assert len(machine["load_average"]) == 3 and len(machine["load_average_before"]) == 3
     assert record["seconds"] >= 0 and not math.isnan(record["seconds"])
+    assert 0 < machine["reference_gflops"] < math.inf
 
 
 def test_nothing_is_written_when_the_benchmark_fails_or_prints_no_summary(tmp_path) -> None:
@@ -63,3 +64,11 @@ def test_without_out_nothing_is_captured_or_written(tmp_path, capsys) -> None:
         print("plain")
     assert capsys.readouterr().out == "plain\n"
     assert list(tmp_path.iterdir()) == []
+
+
+def test_yardstick_leaves_the_thread_count_as_it_was() -> None:
+    import torch
+
+    threads = torch.get_num_threads()
+    assert reference_gflops(size=64, repeats=3) > 0
+    assert torch.get_num_threads() == threads
