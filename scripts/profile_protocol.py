@@ -8,7 +8,8 @@ figures in docs/evaluation.md ("Where the time goes") come from:
 
 Usage: python scripts/profile_protocol.py [--checkpoint DIR] [--data data/synthetic]
        [--evaluator DIR] [--split test] [--max-clips N] [--sampler dpm] [--num-steps N]
-       [--precision float32|bfloat16] [--multimodality] [--top 30]
+       [--precision float32|bfloat16] [--multimodality [--mm-conditions 100] [--mm-samples 30]]
+       [--top 30]
 """
 
 from __future__ import annotations
@@ -37,6 +38,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--multimodality", action="store_true", help="also measure MultiModality (100 × 30)"
     )
+    parser.add_argument(
+        "--mm-conditions", type=int, default=None, help="MultiModality's conditions (default 100)"
+    )
+    parser.add_argument(
+        "--mm-samples", type=int, default=None, help="MultiModality's samples (default 30)"
+    )
     parser.add_argument("--top", type=int, default=30, help="functions to print")
     args = parser.parse_args(argv)
     config = ProtocolConfig(
@@ -47,6 +54,14 @@ def main(argv: list[str] | None = None) -> None:
         sampler=args.sampler,
         num_steps=args.num_steps,
         precision=args.precision,
+        **{
+            key: value
+            for key, value in (
+                ("mm_conditions", args.mm_conditions),
+                ("mm_samples", args.mm_samples),
+            )
+            if value is not None
+        },
     )
     profiler = cProfile.Profile()
     result = profiler.runcall(

@@ -640,6 +640,11 @@ def run_protocol(
             settings, model, data and evaluator kept beside ``out`` (``<out>.partial/``), and
             compute only the rest. Every run with ``out`` keeps each replication there as it
             finishes and removes them once ``out`` is written.
+
+    Under ``torchrun`` or ``accelerate launch`` the replications are shared out: replication
+    ``k`` runs in process ``k mod num_processes``, the scores are gathered, and the main process
+    prints the table and writes ``out``. Each replication draws from its own seed, so the table
+    is the one a single process computes.
     """
     started = time.perf_counter()
     config = config or ProtocolConfig()
@@ -648,7 +653,7 @@ def run_protocol(
     config = config.quick() if quick else config
     if resume and out is None:
         raise ValueError("resume needs out: the finished replications are kept beside it.")
-    say = log or (lambda line: None)
+    say = log or _silent
     context = _open(checkpoint, data_dir, evaluator_dir, config)
     config = context.config  # with the model's guidance filled in
     sources = provenance(
@@ -656,23 +661,42 @@ def run_protocol(
     )
     kept = _KeptReplications(Path(out), config, sources) if out is not None else None
     setup_seconds = time.perf_counter() - started
-    values, replication_seconds, resumed = [], [], []
-    for replication in range(config.replications):
+    state = _process_state()
+    shared = state.num_processes > 1
+
+    def progress(line: str) -> None:
+        if log is not None:
+            log(f"[process {state.process_index}] {line}" if shared else line)
+
+    if shared and state.is_main_process:
+        say(
+            f"{state.num_processes} processes: replication k runs in process k mod {state.num_processes}"
+        )
+    elif shared:
+        say = _silent  # the table and the file are the main process's
+    done: dict[int, tuple[dict, float, bool]] = {}  # replication: (values, seconds, resumed)
+    for replication in range(state.process_index, config.replications, state.num_processes):
         clock = time.perf_counter()
         with_multimodality = replication < config.multimodality_replications
         earlier = kept.load(replication, with_multimodality) if kept and resume else None
         if earlier is not None:
-            values.append(earlier["values"])
-            replication_seconds.append(earlier["seconds"])
-            resumed.append(replication)
-            say(f"replication {replication + 1}/{config.replications} read from {kept.folder}")
+            done[replication] = (earlier["values"], earlier["seconds"], True)
+            progress(f"replication {replication + 1}/{config.replications} read from {kept.folder}")
             continue
-        values.append(_replicate(context, replication, with_multimodality))
-        replication_seconds.append(round(time.perf_counter() - clock, 1))
+        values = _replicate(context, replication, with_multimodality)
+        done[replication] = (values, round(time.perf_counter() - clock, 1), False)
         if kept is not None:
-            kept.save(replication, with_multimodality, values[-1], replication_seconds[-1])
+            kept.save(replication, with_multimodality, *done[replication][:2])
         elapsed = time.perf_counter() - started
-        say(f"replication {replication + 1}/{config.replications} done ({elapsed:.0f} s)")
+        progress(f"replication {replication + 1}/{config.replications} done ({elapsed:.0f} s)")
+    if shared:
+        from accelerate.utils import gather_object
+
+        done = dict(gather_object(list(done.items())))
+    order = range(config.replications)
+    values = [done[replication][0] for replication in order]
+    replication_seconds = [done[replication][1] for replication in order]
+    resumed = [replication for replication in order if done[replication][2]]
     result = ProtocolResult(
         rows=_summarise(values),
         config=config,
@@ -692,15 +716,28 @@ def run_protocol(
             "replication_seconds": replication_seconds,
             "resumed_replications": resumed,
             "threads": torch.get_num_threads(),
+            "processes": state.num_processes,
             "provenance": sources,
         },
         differences=_paired_differences(values),
     )
     say(format_table(result))
-    if out is not None:
+    if out is not None and state.is_main_process:
         _write_json(Path(out), result.to_json())
         kept.remove()
     return result
+
+
+def _silent(line: str) -> None:
+    pass
+
+
+def _process_state() -> Any:
+    """Return accelerate's state of this process: one process, or one of a ``torchrun`` /
+    ``accelerate launch`` run (CPU processes, the ``gloo`` backend)."""
+    from accelerate import PartialState
+
+    return PartialState(cpu=True)
 
 
 class _KeptReplications:

@@ -17,3 +17,18 @@ def test_profile_prints_the_table_timings_and_the_profile(
     assert out.count("seconds: ") == 1 and "replication " in out
     # cProfile's listing, sorted by cumulative time: the protocol call itself comes first.
     assert "Ordered by: cumulative time" in out and "run_protocol" in out
+
+
+def test_profile_takes_the_size_of_multimodality(
+    tiny_model, tiny_dataset, tiny_evaluator, capsys, load_script
+) -> None:
+    load_script("profile_protocol").main(
+        [
+            "--checkpoint", str(tiny_model), "--data", str(tiny_dataset),
+            "--evaluator", str(tiny_evaluator), "--max-clips", "32", "--num-steps", "2", "--top", "60",
+            "--multimodality", "--mm-conditions", "3", "--mm-samples", "4",
+        ]
+    )  # fmt: skip
+    out = capsys.readouterr().out
+    assert "MultiModality in 1 of 1 replications (3 conditions × 4 samples)" in out
+    assert "_multimodality" in out  # the profile names where MultiModality's time went

@@ -267,3 +267,58 @@ def test_resume_on_the_command_line_needs_the_protocol_and_out(
     assert code == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
+
+
+_DISTRIBUTED_PROTOCOL = """
+import json, sys
+from both2hands.evaluation import ProtocolConfig, run_protocol
+
+config = ProtocolConfig(replications=5, mm_conditions=3, mm_samples=2, mm_pairs=2, num_steps=2)
+model, data, evaluator, out = sys.argv[1:5]
+run = run_protocol(model, data, evaluator, "ddim", 3, out=out, config=config)
+print("ROWS " + json.dumps(run.rows))
+"""
+
+
+def test_two_processes_share_the_replications_and_give_the_one_process_table(
+    tiny_model, tiny_dataset, tiny_evaluator, tmp_path
+) -> None:
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    script = tmp_path / "run.py"
+    script.write_text(_DISTRIBUTED_PROTOCOL)
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    folders = [str(tiny_model), str(tiny_dataset), str(tiny_evaluator)]
+    torchrun = Path(sys.executable).with_name("torchrun")
+    launchers = {
+        "two": [str(torchrun), "--standalone", "--nproc_per_node", "2", str(script)],
+        "one": [sys.executable, str(script)],
+    }
+    printed, written = {}, {}
+    for name, command in launchers.items():
+        out = tmp_path / f"{name}.json"
+        done = subprocess.run(
+            [*command, *folders, str(out)], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert done.returncode == 0, done.stderr[-3000:]
+        printed[name] = done.stdout.splitlines()
+        written[name] = json.loads(out.read_text())
+        assert not (tmp_path / f"{name}.json.partial").exists()
+    two = printed["two"]
+    # Replications 0 and 2 in process 0, 1 in process 1; the table printed once, by process 0.
+    assert two[0] == "2 processes: replication k runs in process k mod 2"
+    progress = sorted(line.split(" done")[0] for line in two if " done (" in line)
+    assert progress == [
+        "[process 0] replication 1/3",
+        "[process 0] replication 3/3",
+        "[process 1] replication 2/3",
+    ]
+    assert sum(line.startswith("test: 40 clips, 3 replications") for line in two) == 1
+    rows = [json.loads(line[5:]) for line in two if line.startswith("ROWS ")]
+    assert len(rows) == 2 and rows[0] == rows[1]  # every process returns the whole table
+    assert written["two"]["rows"] == written["one"]["rows"]
+    assert written["two"]["processes"] == 2 and written["one"]["processes"] == 1
+    assert len(written["two"]["replication_seconds"]) == 3
