@@ -35,9 +35,10 @@ def tree_levels(parents: tuple[int, ...]) -> tuple[tuple[tuple[int, ...], tuple[
     return tuple(levels)
 
 
-_BLOCK_FRAMES = 512
+_BLOCK_FRAMES = 1024
 """Most frames in one block of the internal layout: few enough that a block's rows stay in cache
-through the transposing copies, enough that each op's work outweighs its dispatch."""
+through the transposing copies, enough that each op's work outweighs its dispatch. Chosen by
+interleaved timings of 512, 1024 and 2048 on 300 to 30,000 frames (docs/notes/experiments.md)."""
 
 
 @lru_cache(maxsize=32)
