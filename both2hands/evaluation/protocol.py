@@ -683,8 +683,8 @@ def run_protocol(
             done[replication] = (earlier["values"], earlier["seconds"], True)
             progress(f"replication {replication + 1}/{config.replications} read from {kept.folder}")
             continue
-        values = _replicate(context, replication, with_multimodality)
-        done[replication] = (values, round(time.perf_counter() - clock, 1), False)
+        scores = _replicate(context, replication, with_multimodality)
+        done[replication] = (scores, round(time.perf_counter() - clock, 1), False)
         if kept is not None:
             kept.save(replication, with_multimodality, *done[replication][:2])
         elapsed = time.perf_counter() - started
