@@ -9,6 +9,10 @@ padding mask, and keeps all three outputs of one shared sampling run:
 - ``text_branch``: the text-to-hand sample ``x_T`` projected onto the body (``X_T``, eq. 8);
 - ``body_branch``: the body-to-hand sample ``X_B``;
 - ``both2hands``: ``X_B`` blended with ``X_T`` (the pipeline's output).
+
+``generate_global_rows`` keeps them as global hands; given a previous run's body branch
+(``body_branch``) it blends new texts with those hands instead of sampling the body branch
+again, which is how the protocol's ``wrong_text`` row reuses the main run's.
 """
 
 from __future__ import annotations
@@ -24,13 +28,14 @@ from both2hands.evaluation.features import motions_features
 from both2hands.generation import (
     GENERATED_ROWS,
     HandRequest,
+    HandRows,
     SamplingSettings,
     generate_hands,
     local_hand_pose,
 )
 from both2hands.motion import Motion
 
-__all__ = ["GENERATED_ROWS", "Condition", "generate_rows"]
+__all__ = ["GENERATED_ROWS", "Condition", "GlobalRows", "generate_global_rows", "generate_rows"]
 
 
 @dataclass(frozen=True)
@@ -39,6 +44,24 @@ class Condition:
 
     motion: Motion
     text: str
+
+
+@dataclass(frozen=True)
+class GlobalRows:
+    """The rows of one ``generate_global_rows`` run, as physical global hands."""
+
+    hands: list[HandRows]
+    """Per condition, each run row ``(samples, frames, 30, 9)`` in the clip's own frame."""
+    bodies: list[torch.Tensor]
+    """Per condition, the body ``C_B`` ``(frames, 22, 9)`` the hands were generated on."""
+
+    def local(self, model: LoadedModel, row: str) -> list[np.ndarray]:
+        """Return ``row``'s hands as local axis-angle ``(samples, frames, 30, 3)``, float64, per
+        condition (SMPL-H joints 22–51, within the model's joint limits)."""
+        return [
+            local_hand_pose(model, getattr(hands, row), body).numpy()
+            for hands, body in zip(self.hands, self.bodies, strict=True)
+        ]
 
 
 def generate_rows(
@@ -74,6 +97,46 @@ def generate_rows(
     The hands are local axis-angle (SMPL-H joints 22–51), float64, one array per condition in
     ``conditions`` order, for the clip's own body.
     """
+    rows = generate_global_rows(
+        model,
+        text_embeddings,
+        conditions,
+        num_samples=num_samples,
+        sampler=sampler,
+        num_steps=num_steps,
+        seed=seed,
+        guidance=guidance,
+        blend_passes=blend_passes,
+        batch_size=batch_size,
+        precision=precision,
+        noise=noise,
+    )
+    return {row: rows.local(model, row) for row in GENERATED_ROWS}
+
+
+def generate_global_rows(
+    model: LoadedModel,
+    text_embeddings: torch.Tensor,
+    conditions: Sequence[Condition],
+    num_samples: int = 1,
+    sampler: str = "dpm",
+    num_steps: int | None = None,
+    seed: int = 0,
+    guidance: float | None = None,
+    blend_passes: int = 3,
+    batch_size: int = 32,
+    precision: str = "float32",
+    noise: str = "batch",
+    body_branch: Sequence[torch.Tensor] | None = None,
+) -> GlobalRows:
+    """Return every condition's rows as global hands; the arguments as ``generate_rows``.
+
+    ``body_branch``: per condition, a previous run's body branch ``(samples, frames, 30, 9)``
+    (``GlobalRows.hands[k].body_branch``) to blend with instead of sampling the body branch; the
+    body-to-hand denoiser is then not run, and the texts' noise is drawn as a text-only run
+    draws it (with ``noise="batch"``, not what a run that samples both branches gave its text
+    branch).
+    """
     config = model.config
     for condition in conditions:
         if condition.motion.fps != config.fps:
@@ -81,20 +144,23 @@ def generate_rows(
                 f"{condition.motion.source}: {condition.motion.fps} fps; the model runs at "
                 f"{config.fps} fps (resample the evaluation clips first)."
             )
+    if body_branch is not None and len(body_branch) != len(conditions):
+        raise ValueError(
+            f"body_branch: one tensor per condition, got {len(body_branch)} for "
+            f"{len(conditions)} conditions."
+        )
     features = motions_features([condition.motion for condition in conditions], model.skeleton)
     bodies = [clip.body_global for clip in features]
     requests = [
         HandRequest(
-            body=body, text=text_embeddings[index : index + 1], up_axis=condition.motion.up_axis
+            body=body,
+            text=text_embeddings[index : index + 1],
+            up_axis=condition.motion.up_axis,
+            body_denoiser=body_branch is None,
+            branch_hands=None if body_branch is None else body_branch[index],
         )
         for index, (body, condition) in enumerate(zip(bodies, conditions, strict=True))
     ]
     settings = SamplingSettings(sampler, num_steps, guidance, blend_passes, precision)
-    rows = generate_hands(model, requests, num_samples, settings, seed, noise, batch_size)
-    return {
-        row: [
-            local_hand_pose(model, getattr(hands, row), body).numpy()
-            for hands, body in zip(rows, bodies, strict=True)
-        ]
-        for row in GENERATED_ROWS
-    }
+    hands = generate_hands(model, requests, num_samples, settings, seed, noise, batch_size)
+    return GlobalRows(hands, bodies)

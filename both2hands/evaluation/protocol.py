@@ -45,7 +45,12 @@ import torch
 from both2hands.checkpoint import LoadedModel, load_model_folder
 from both2hands.config import check_guidance, check_precision
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
-from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
+from both2hands.evaluation.generation import (
+    GENERATED_ROWS,
+    Condition,
+    GlobalRows,
+    generate_global_rows,
+)
 from both2hands.evaluation.metrics import (
     FHD_WINDOW,
     FHD_WINDOW_STRIDE,
@@ -465,11 +470,17 @@ def _generated_row(context: _Context, hand_poses: list[np.ndarray]) -> _Row:
 
 
 def _generate(
-    context: _Context, texts: list[str], rows: np.ndarray, samples: int, seed: int
-) -> dict[str, list[np.ndarray]]:
-    """Return ``generate_rows`` for the split's clips ``rows`` with their ``texts``."""
+    context: _Context,
+    texts: list[str],
+    rows: np.ndarray,
+    samples: int,
+    seed: int,
+    body_branch: GlobalRows | None = None,
+) -> GlobalRows:
+    """Return ``generate_global_rows`` for the split's clips ``rows`` with their ``texts``
+    (blended with ``body_branch``'s body branch, for the same clips, where given)."""
     config = context.config
-    return generate_rows(
+    return generate_global_rows(
         context.model,
         context.model.networks["text_denoiser"].encode_text(
             context.model_text_encoder, [texts[k] for k in rows]
@@ -482,6 +493,7 @@ def _generate(
         guidance=config.guidance,
         blend_passes=config.blend_passes,
         precision=config.precision,
+        body_branch=None if body_branch is None else [h.body_branch for h in body_branch.hands],
     )
 
 
@@ -506,9 +518,8 @@ def _multimodality(
         part = requests[first : first + _MM_SAMPLES_PER_CHUNK]
         samples = _generate(context, texts, part, 1, int(rng.integers(2**31)))
         for row in GENERATED_ROWS:
-            motions = [
-                clips[k].with_hands(poses[0]) for k, poses in zip(part, samples[row], strict=True)
-            ]
+            local = samples.local(context.model, row)
+            motions = [clips[k].with_hands(poses[0]) for k, poses in zip(part, local, strict=True)]
             embedded[row].append(context.evaluator.embed_motions(motions))
     bounds = np.cumsum(counts)[:-1]
     return {
@@ -545,15 +556,18 @@ def _replicate(
     rows = {"real": split.real}
     rows.update(
         {
-            row: _generated_row(context, [poses[0] for poses in generated[row]])
+            row: _generated_row(context, [p[0] for p in generated.local(context.model, row)])
             for row in GENERATED_ROWS
         }
     )
     if config.wrong_text:
-        # Its own stream, so the other rows draw what they drew before this row existed.
+        # Its own stream, so the other rows draw what they drew before this row existed. The
+        # body branch is the one just sampled: only the text, and the text branch's noise, differ.
         other = _derangement(len(clips), np.random.default_rng([config.seed, replication, 2]))
-        wrong = _generate(context, [texts[k] for k in other], everyone, 1, noise_seed)
-        rows["wrong_text"] = _generated_row(context, [poses[0] for poses in wrong["both2hands"]])
+        wrong_texts = [texts[k] for k in other]
+        wrong = _generate(context, wrong_texts, everyone, 1, noise_seed, body_branch=generated)
+        hands = wrong.local(context.model, "both2hands")
+        rows["wrong_text"] = _generated_row(context, [poses[0] for poses in hands])
     rows.update(split.references)
     scores = {
         row: _score(context, scored, text_embeddings, [config.seed, replication, 1])

@@ -33,6 +33,10 @@ from both2hands.geometry.skeleton import (
     Skeleton,
 )
 
+_HAND_PARENTS_FROM_LEFT_WRIST = [
+    PARENTS[j] - LEFT_WRIST for j in range(HAND_JOINTS.start, HAND_JOINTS.stop)
+]
+
 __all__ = [
     "FEATURE_DIM",
     "MotionFeatures",
@@ -158,7 +162,11 @@ def hand_pose_from_global(hands_global: torch.Tensor, body_global: torch.Tensor)
     The one conversion from generated global hands to SMPL-H joints 22–51 (left 15, right 15).
     """
     samples = hands_global.shape[0]
-    body_rotations = rot6d_to_matrix(body_global[..., 3:].double()).expand(samples, -1, -1, -1, -1)
+    # Every hand joint's parent is a wrist or a hand joint: only the wrists' body rotations are
+    # needed (``local[j] = global[parent(j)]^T @ global[j]``, as ``inverse_kinematics``).
+    wrists = body_global[:, LEFT_WRIST : RIGHT_WRIST + 1, 3:].double()
+    wrists = rot6d_to_matrix(wrists).expand(samples, -1, -1, -1, -1)
     hand_rotations = rot6d_to_matrix(hands_global[..., 3:].double())
-    full = torch.cat((body_rotations, hand_rotations), dim=-3)
-    return matrix_to_axis_angle(inverse_kinematics(full, PARENTS)[..., HAND_JOINTS, :, :])
+    known = torch.cat((wrists, hand_rotations), dim=-3)  # joints 20..51
+    parents = known[..., _HAND_PARENTS_FROM_LEFT_WRIST, :, :]
+    return matrix_to_axis_angle(parents.transpose(-1, -2) @ hand_rotations)

@@ -6,9 +6,16 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import torch
 
 from both2hands.checkpoint import load_model_folder
-from both2hands.evaluation.generation import GENERATED_ROWS, Condition, generate_rows
+from both2hands.evaluation.generation import (
+    GENERATED_ROWS,
+    Condition,
+    generate_global_rows,
+    generate_rows,
+)
+from both2hands.generation import HandRequest, SamplingSettings, generate_hands
 from both2hands.motion import load_clips
 from both2hands.pipeline import Both2HandsPipeline
 
@@ -62,4 +69,63 @@ def test_clips_at_another_frame_rate_are_refused(tiny_model, pipeline, clips) ->
             load_model_folder(tiny_model),
             pipeline.text_encoder.encode(["a"]),
             [Condition(other, "a")],
+        )
+
+
+def test_a_previous_body_branch_is_blended_with_new_texts(tiny_model, pipeline, clips) -> None:
+    """``body_branch``: the body denoiser is not run; the given hands are the body branch
+    (through the window frames and back) and the text branch is what a text-only run draws."""
+    model = load_model_folder(tiny_model)
+    longest = max(clips, key=lambda c: c.num_frames)  # several windows, cross-faded
+    chosen = [longest, *clips[:2]]
+    texts = [clip.texts["hand"][0] for clip in chosen]
+    others = texts[1:] + texts[:1]
+    kwargs = dict(sampler="ddim", num_steps=2, seed=7)
+
+    def conditions(sentences):
+        return [Condition(c, t) for c, t in zip(chosen, sentences, strict=True)]
+
+    first = generate_global_rows(
+        model, pipeline.text_encoder.encode(texts), conditions(texts), **kwargs
+    )
+    denoiser = model.networks["body_denoiser"]
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the body denoiser ran")
+
+    denoiser.forward = refuse
+    try:
+        again = generate_global_rows(
+            model,
+            pipeline.text_encoder.encode(others),
+            conditions(others),
+            body_branch=[hands.body_branch for hands in first.hands],
+            **kwargs,
+        )
+    finally:
+        del denoiser.forward
+    settings = SamplingSettings("ddim", 2)
+    text_only = generate_hands(
+        model,
+        [
+            HandRequest(body, pipeline.text_encoder.encode([text]), body_denoiser=False)
+            for body, text in zip(first.bodies, others, strict=True)
+        ],
+        1,
+        settings,
+        7,
+        "batch",
+    )
+    for before, after, alone in zip(first.hands, again.hands, text_only, strict=True):
+        torch.testing.assert_close(after.body_branch, before.body_branch, atol=1e-4, rtol=0)
+        torch.testing.assert_close(after.text_branch, alone.text_branch)
+        assert not torch.allclose(after.both2hands, before.both2hands, atol=1e-3)
+    local = again.local(model, "both2hands")
+    assert [hands.shape for hands in local] == [(1, c.num_frames, 30, 3) for c in chosen]
+    with pytest.raises(ValueError, match="body_branch: one tensor per condition, got 1 for 3"):
+        generate_global_rows(
+            model,
+            pipeline.text_encoder.encode(others),
+            conditions(others),
+            body_branch=[first.hands[0].body_branch],
         )

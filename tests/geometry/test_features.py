@@ -8,6 +8,7 @@ from both2hands.geometry import (
     Skeleton,
     axis_angle_to_matrix,
     global_features,
+    hand_pose_from_global,
     local_hand_features,
     matrix_to_rot6d,
     motion_features,
@@ -96,3 +97,17 @@ def test_projection_shape_errors():
         project_hands(torch.zeros(4, 21, 9), torch.zeros(4, 30, 9), skeleton)
     with pytest.raises(ValueError, match="hands_local"):
         project_hands(torch.zeros(4, 22, 9), torch.zeros(4, 30, 6), skeleton)
+
+
+def test_hand_pose_from_global_inverts_forward_kinematics():
+    """Global hands and body of random local rotations (FK) give back the hand joints' local
+    axis-angle, for several samples of hands on one body."""
+    generator = torch.Generator().manual_seed(3)
+    axes = torch.nn.functional.normalize(torch.randn(2, 6, 52, 3, generator=generator), dim=-1)
+    angles = torch.rand(2, 6, 52, 1, generator=generator) * 2.5  # below π: axis-angle is unique
+    local = axes * angles
+    local[1, :, :22] = local[0, :, :22]  # two samples of hands on the same body
+    full = global_features(axis_angle_to_matrix(local), Skeleton.default())  # (2, 6, 52, 9)
+    recovered = hand_pose_from_global(full[:, :, 22:].float(), full[0, :, :22].float())
+    assert recovered.dtype == torch.float64 and recovered.shape == (2, 6, 30, 3)
+    torch.testing.assert_close(recovered, local[:, :, 22:].double(), atol=1e-4, rtol=0)

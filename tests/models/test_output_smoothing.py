@@ -2,6 +2,7 @@
 
 import pytest
 import torch
+from einops import rearrange
 
 from both2hands.models import DenoiserConfig, HandDenoiser
 from both2hands.models.denoiser import _binomial_smoother
@@ -61,3 +62,34 @@ def test_an_alternation_is_cancelled_at_the_ends_too(real_frames):
         torch.testing.assert_close(smoothed[:, :1], output[:, :1])
     else:
         torch.testing.assert_close(smoothed[:, :real_frames], mean.expand(1, real_frames, 30, 9))
+
+
+@pytest.mark.parametrize("kernel", [3, 5])
+def test_the_weighted_sum_is_the_depthwise_convolution(kernel):
+    """``_smooth`` computes the layer as a sum of shifted frames; it must give what the
+    ``Conv1d`` it holds (and trains) gives on the same mirrored input, values and gradients."""
+    torch.manual_seed(kernel)
+    model = HandDenoiser(
+        DenoiserConfig(
+            text_dim=8, hand_tokens=True, frames_per_token=2, output_smoothing=kernel, **TINY
+        )
+    )
+    with torch.no_grad():  # trained weights differ per channel and are not symmetric
+        model.output_smoothing.weight.normal_()
+    output = torch.randn(2, 11, 30, 9)
+    padding = torch.arange(11)[None] >= torch.tensor([[11], [6]])
+    smoothed = model._smooth(output, padding)
+    half = kernel // 2
+    references = []
+    for row, real in enumerate((11, 6)):
+        # the mirrored extension written out by hand: ..., x2, x1, [x0 ... x_last], x_last-1, ...
+        frames = list(range(half, 0, -1)) + list(range(real)) + [real - 2 - k for k in range(half)]
+        frames += [0] * (11 - real)  # padding rows read past the sequence; only real ones compared
+        extended = output[row, [min(max(f, 0), real - 1) for f in frames]]
+        conv = model.output_smoothing(rearrange(extended, "t j f -> 1 (j f) t"))
+        references.append(rearrange(conv, "1 (j f) t -> t j f", j=30)[:real])
+    torch.testing.assert_close(smoothed[0], references[0])
+    torch.testing.assert_close(smoothed[1, :6], references[1])
+    (grad,) = torch.autograd.grad(smoothed[0].sum(), model.output_smoothing.weight)
+    (expected,) = torch.autograd.grad(references[0].sum(), model.output_smoothing.weight)
+    torch.testing.assert_close(grad, expected)
