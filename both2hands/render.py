@@ -24,20 +24,21 @@ import mmap
 import os
 import shutil
 import signal
+import subprocess
 import sys
+import tempfile
 import threading
 import uuid
 import warnings
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from contextlib import contextmanager, suppress
 from dataclasses import dataclass
 from pathlib import Path
 
-import matplotlib
 import numpy as np
 import torch
 from matplotlib import font_manager
-from matplotlib.animation import AbstractMovieWriter, FFMpegWriter
+from matplotlib.animation import adjusted_figsize
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
@@ -502,17 +503,19 @@ def _ffmpeg_executable() -> str:
 
 
 _FRAMES_PER_WORKER = 40
-"""Fewest GIF frames worth a forked worker: below this, starting it costs more than it saves."""
+"""Fewest frames worth a forked worker: below this, starting it costs more than it saves."""
 _MAX_WORKERS = 4
 
 
-def _gif_workers(frames: int, workers: int | None) -> int:
-    """Return how many processes draw ``frames`` GIF frames (``workers``: the caller's choice).
+def _drawing_workers(frames: int, workers: int | None) -> int:
+    """Return how many processes draw a GIF's or an MP4's ``frames`` (``workers``: the caller's
+    choice).
 
     By default, one per CPU core this process may use, at most ``_MAX_WORKERS``, and only on
     Linux when called from the main thread: a call from another thread (a web server's request
     handler) draws in one process, since forking a server copies its sockets and its threads'
-    locks. The children run nothing but the drawing (matplotlib's Agg, numpy, Pillow).
+    locks. The children run nothing but the drawing (matplotlib's Agg, numpy, Pillow) and, for an
+    MP4, an ffmpeg that encodes their run.
     """
     if workers is None:
         if sys.platform != "linux" or threading.current_thread() is not threading.main_thread():
@@ -582,6 +585,24 @@ class _GifFrames:
         return image
 
 
+def _fork(work: Callable[[], object]) -> int:
+    """Return the pid of a forked copy of this process that runs ``work`` and exits: status 0
+    if it returned, 1 if it raised. The child never returns into the caller's code."""
+    with warnings.catch_warnings():
+        # Python 3.12+ warns about forking a process that has threads (torch's, BLAS's): the
+        # child runs only the drawing and ffmpeg, which take none of their locks.
+        warnings.simplefilter("ignore", DeprecationWarning)
+        pid = os.fork()
+    if pid == 0:
+        status = 1
+        try:
+            work()
+            status = 0
+        finally:
+            os._exit(status)
+    return pid
+
+
 class _ForkedRun:
     """A forked copy of this process that draws ``frames`` into an anonymous shared mapping."""
 
@@ -590,26 +611,15 @@ class _ForkedRun:
         self.step = frames.size[0] * frames.size[1]
         self.buffer = mmap.mmap(-1, max(1, self.step * len(run)))
         try:
-            self.pid: int | None = self._fork()
+            self.pid: int | None = _fork(self._draw)
         except OSError:
             self.buffer.close()
             raise
-        if self.pid == 0:  # the child: draw, write, and leave without running the parent's code
-            status = 1
-            try:
-                for k, image in enumerate(frames.draw(run)):
-                    self.buffer[k * self.step : (k + 1) * self.step] = image.tobytes()
-                status = 0
-            finally:
-                os._exit(status)
 
-    @staticmethod
-    def _fork() -> int:
-        with warnings.catch_warnings():
-            # Python 3.12+ warns about forking a process that has threads (torch's, BLAS's):
-            # the child runs only the drawing, which takes none of their locks.
-            warnings.simplefilter("ignore", DeprecationWarning)
-            return os.fork()
+    def _draw(self) -> None:
+        """The child's work: draw the run and write its palette indices to the mapping."""
+        for k, image in enumerate(self.frames.draw(self.run)):
+            self.buffer[k * self.step : (k + 1) * self.step] = image.tobytes()
 
     def discard(self) -> None:
         """Stop the child if it still runs, wait for it and free its mapping."""
@@ -656,19 +666,105 @@ def _save_gif(images: Sequence[Image.Image], out: Path, fps: float) -> None:
     )
 
 
-class _Mp4Writer(FFMpegWriter):
-    """An ``FFMpegWriter`` that pipes the frame now on the canvas instead of re-drawing it."""
-
-    def grab_frame(self, **savefig_kwargs) -> None:
-        """Send the frame now on the figure's canvas (``_Animation.draw`` drew it) to ffmpeg."""
-        self._proc.stdin.write(self.fig.canvas.buffer_rgba())
+_MP4_ENCODING = ("-c:v", "libx264", "-preset", "veryfast", "-crf", "23", "-pix_fmt", "yuv420p")
 
 
-def _mp4_writer(fps: float) -> AbstractMovieWriter:
-    return _Mp4Writer(fps=fps, codec="h264", extra_args=["-preset", "veryfast", "-crf", "23"])
+def _run_ffmpeg(command: list[str], name: Path, frames: Iterable[memoryview] = ()) -> None:
+    """Run ffmpeg with ``frames`` piped to its standard input; if it fails, raise its message
+    for the video ``name`` (the file the user asked for)."""
+    process = subprocess.Popen(
+        command, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE
+    )
+    try:
+        for frame in frames:
+            process.stdin.write(frame)
+    except BrokenPipeError:  # ffmpeg stopped: its message says why
+        pass
+    except BaseException:
+        process.kill()
+        process.wait()
+        raise
+    _, errors = process.communicate()
+    if process.returncode != 0:
+        message = errors.decode(errors="replace").strip() or f"exit status {process.returncode}"
+        raise RuntimeError(f"{name}: ffmpeg could not write the video: {message}")
 
 
-@functools.lru_cache(maxsize=8)
+def _encode_mp4(
+    animation: _Animation,
+    frames: range,
+    out: Path,
+    fps: float,
+    executable: str,
+    threads: int,
+    name: Path,
+) -> None:
+    """Draw ``frames`` of ``animation`` and encode them as H.264 into ``out`` (part of ``name``)."""
+    width, height = animation.figure.canvas.get_width_height()
+    command = [
+        executable, "-y", "-loglevel", "error",
+        "-f", "rawvideo", "-pix_fmt", "rgba", "-s", f"{width}x{height}", "-framerate", str(fps),
+        "-i", "pipe:", *_MP4_ENCODING, "-threads", str(threads), str(out),
+    ]  # fmt: skip
+
+    def drawn() -> Iterator[memoryview]:
+        for frame in frames:
+            animation.draw(frame)
+            yield animation.figure.canvas.buffer_rgba()
+
+    _run_ffmpeg(command, name, drawn())
+
+
+def _save_mp4(
+    figure: Figure, cell: _Cell, count: int, out: Path, fps: float, workers: int, name: Path
+) -> None:
+    """Write the animation's ``count`` frames as an H.264 MP4 at ``fps`` to ``out``, the
+    temporary file of ``name``.
+
+    With more than one worker, the frames are cut into contiguous runs: forked copies of this
+    process (same figure, same state) draw and encode the runs after the first into segment files
+    while this process does the first, and ffmpeg joins the segments without re-encoding. A
+    worker that fails is not trusted: its run is drawn here instead.
+    """
+    executable = _ffmpeg_executable()
+    inches = tuple(figure.get_size_inches())
+    even = adjusted_figsize(*inches, figure.dpi, 2)  # H.264's 4:2:0 needs even pixel sizes
+    if even != inches:
+        figure.set_size_inches(*even, forward=True)
+    animation = _Animation(figure, cell)
+    runs = [range(r[0], r[-1] + 1) for r in np.array_split(np.arange(count), workers) if r.size]
+    if len(runs) == 1:
+        _encode_mp4(animation, runs[0], out, fps, executable, 0, name)
+        return
+    with tempfile.TemporaryDirectory(prefix="both2hands-mp4-") as folder:
+        segments = [Path(folder) / f"{k}.mp4" for k in range(len(runs))]
+        children: dict[int, int] = {}  # run index -> pid
+        try:
+            for k in range(1, len(runs)):
+                work = functools.partial(
+                    _encode_mp4, animation, runs[k], segments[k], fps, executable, 1, name
+                )
+                with suppress(OSError):  # no process to be had: this process encodes it later
+                    children[k] = _fork(work)
+            _encode_mp4(animation, runs[0], segments[0], fps, executable, 1, name)
+            for k in range(1, len(runs)):
+                ok = k in children and os.waitpid(children.pop(k), 0)[1] == 0
+                if not ok:
+                    _encode_mp4(animation, runs[k], segments[k], fps, executable, 1, name)
+        finally:
+            for pid in children.values():  # only after a failure here: nothing is left running
+                with suppress(ProcessLookupError):
+                    os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+        listing = Path(folder) / "segments.txt"
+        listing.write_text("".join(f"file '{segment}'\n" for segment in segments))
+        command = [
+            executable, "-y", "-loglevel", "error", "-f", "concat", "-safe", "0",
+            "-i", str(listing), "-c", "copy", str(out),
+        ]  # fmt: skip
+        _run_ffmpeg(command, name)
+
+
 def _truetype(path: str, size: float) -> ImageFont.FreeTypeFont:
     """Return the font file at ``path`` loaded at ``size`` pixels, read once per process."""
     return ImageFont.truetype(path, size)
@@ -941,9 +1037,11 @@ def render_motion(
         skeleton: bone lengths for forward kinematics, default ``Skeleton.default()``.
         title: figure title, default the motion's source name and first hand description.
         dpi: resolution, default 80 for animations and 100 for strips.
-        workers: processes that draw a GIF's frames (forked copies of this one; the file is the
-            same whatever the number). Default: one per CPU core, at most 4, on Linux when
-            called from the main thread; otherwise 1.
+        workers: processes that draw an animation's frames (forked copies of this one). A GIF is
+            the same file whatever the number; an MP4 is encoded in one segment per worker,
+            joined without re-encoding (the same frames, each segment starting on a key frame).
+            Default: one per CPU core, at most 4, on Linux when called from the main thread;
+            otherwise 1.
 
     Raises:
         ValueError: unknown suffix, bad ``fps`` or ``max_frames``, an empty or non-finite motion.
@@ -970,18 +1068,15 @@ def render_motion(
     figure, cell = _animation_figure(scene, title, dpi or _ANIMATION_DPI)
     if suffix == ".gif":
         count = frames.size
-        images = _GifFrames(_Animation(figure, cell), count, _gif_workers(count, workers)).images
+        images = _GifFrames(
+            _Animation(figure, cell), count, _drawing_workers(count, workers)
+        ).images
         with _atomic_path(out) as temporary:
             _save_gif(images, temporary, playback / stride)
         return out
-    writer = _mp4_writer(playback / stride)
-    with (
-        matplotlib.rc_context({"animation.ffmpeg_path": _ffmpeg_executable()}),
-        _atomic_path(out) as temporary,
-        writer.saving(figure, str(temporary), figure.dpi),
-    ):
-        for _ in _blit_frames(figure, cell, frames.size):
-            writer.grab_frame()
+    with _atomic_path(out) as temporary:
+        workers = _drawing_workers(frames.size, workers)
+        _save_mp4(figure, cell, frames.size, temporary, playback / stride, workers, out)
     return out
 
 

@@ -143,20 +143,20 @@ def test_without_a_process_to_fork_the_caller_draws_every_run(
     assert out.read_bytes() == reference.read_bytes()
 
 
-def test_gif_workers_default_and_limits(monkeypatch):
+def test_drawing_workers_default_and_limits(monkeypatch):
     monkeypatch.setattr(render.os, "sched_getaffinity", lambda pid: set(range(16)), raising=False)
     monkeypatch.setattr(render.sys, "platform", "linux")
     per = render._FRAMES_PER_WORKER
-    assert render._gif_workers(300, None) == render._MAX_WORKERS  # capped
-    assert render._gif_workers(2 * per + 1, None) == 2  # each worker at least `per` frames
-    assert render._gif_workers(per - 1, None) == 1
-    assert render._gif_workers(300, 3) == 3
+    assert render._drawing_workers(300, None) == render._MAX_WORKERS  # capped
+    assert render._drawing_workers(2 * per + 1, None) == 2  # each worker at least `per` frames
+    assert render._drawing_workers(per - 1, None) == 1
+    assert render._drawing_workers(300, 3) == 3
     from_a_thread = []
-    thread = threading.Thread(target=lambda: from_a_thread.append(render._gif_workers(300, None)))
+    thread = threading.Thread(target=lambda: from_a_thread.append(render._drawing_workers(300, None)))
     thread.start()
     thread.join()
     assert from_a_thread == [1]  # a server's request handler: no fork by default
     monkeypatch.setattr(render.sys, "platform", "darwin")
-    assert render._gif_workers(300, None) == 1
+    assert render._drawing_workers(300, None) == 1
     with pytest.raises(ValueError, match="workers must be at least 1, got 0"):
-        render._gif_workers(300, 0)
+        render._drawing_workers(300, 0)
