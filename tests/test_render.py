@@ -152,7 +152,9 @@ def test_drawing_workers_default_and_limits(monkeypatch):
     assert render._drawing_workers(per - 1, None) == 1
     assert render._drawing_workers(300, 3) == 3
     from_a_thread = []
-    thread = threading.Thread(target=lambda: from_a_thread.append(render._drawing_workers(300, None)))
+    thread = threading.Thread(
+        target=lambda: from_a_thread.append(render._drawing_workers(300, None))
+    )
     thread.start()
     thread.join()
     assert from_a_thread == [1]  # a server's request handler: no fork by default
