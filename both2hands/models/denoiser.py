@@ -318,14 +318,8 @@ class HandDenoiser(nn.Module):
         index = torch.where(reach > last[:, None], 2 * last[:, None] - reach, reach)
         index = index.clamp(min=0).minimum(last[:, None])  # sequences shorter than the kernel
         extended = output.gather(1, index[:, :, None, None].expand(-1, -1, joints, features))
-        # The depthwise convolution as its taps' weighted sum of shifted frames, frames-first:
-        # the same arithmetic as ``self.output_smoothing(...)`` on ``(b, j·f, t)``, without the
-        # two transposing copies around it.
-        taps = self.output_smoothing.weight[:, 0].t().reshape(-1, joints, features)  # (k, j, f)
-        smoothed = extended[:, :frames] * taps[0]
-        for shift in range(1, taps.shape[0]):
-            smoothed = smoothed + extended[:, shift : shift + frames] * taps[shift]
-        return smoothed
+        smoothed = self.output_smoothing(rearrange(extended, "b t j f -> b (j f) t"))
+        return rearrange(smoothed, "b (j f) t -> b t j f", j=joints, f=features)
 
     def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:
         """Return the summary head's prediction ``(batch, hand_joints, feature_dim)``: each hand's

@@ -65,9 +65,9 @@ def test_an_alternation_is_cancelled_at_the_ends_too(real_frames):
 
 
 @pytest.mark.parametrize("kernel", [3, 5])
-def test_the_weighted_sum_is_the_depthwise_convolution(kernel):
-    """``_smooth`` computes the layer as a sum of shifted frames; it must give what the
-    ``Conv1d`` it holds (and trains) gives on the same mirrored input, values and gradients."""
+def test_the_layer_is_its_convolution_on_the_mirrored_sequence(kernel):
+    """``_smooth`` gives what its ``Conv1d`` gives on the sequence mirrored about its first and
+    its last real frame, written out by hand here: values and gradients, trained-like weights."""
     torch.manual_seed(kernel)
     model = HandDenoiser(
         DenoiserConfig(
