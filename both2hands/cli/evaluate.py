@@ -105,7 +105,8 @@ def register(commands: argparse._SubParsersAction) -> None:
     evaluate.add_argument(
         "--no-wrong-text",
         action="store_true",
-        help="skip the wrong_text reference row (it samples every replication a second time)",
+        help="skip the wrong_text reference row (it samples every replication's text branch a "
+        "second time)",
     )
     evaluate.add_argument(
         "--quick",

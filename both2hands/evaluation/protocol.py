@@ -15,7 +15,7 @@ each row, the ground truth (``real``) and the reference rows with the trained ev
   FHD of hand-autoencoder codes pooled over short windows (``metrics.window_features``).
 
 Reference rows (``REFERENCE_ROWS``) are scored exactly like the model's: ``wrong_text`` (the
-blended output for another clip's text, same noise); ``restyled`` (the ground truth's own hand
+blended output for another clip's text, on the same body branch); ``restyled`` (the ground truth's own hand
 programs rendered again with a hand style drawn afresh, as the generator draws it: what a model
 that matches the data would score); and four hand-made ones that a model should beat
 (``references``): ``static_template``, ``snapped``, ``most_common_shape`` and ``mean_pose``.
@@ -147,13 +147,14 @@ class ProtocolConfig:
         mm_conditions, mm_samples, mm_pairs: MultiModality (Guo et al.: 100 conditions × 30
             samples, 10 pairs per condition).
         mm_replications: how many of the replications also measure MultiModality (None: all,
-            as Guo et al.; 0: none). Default 5, enough for a t interval worth reading: even
-            generating only the samples its pairs compare (about 15 of the 30 per condition),
-            it costs about 3.5 minutes per replication on the 2-core CPU.
+            as Guo et al.; 0: none). Default 5, enough for a t interval worth reading; at Guo
+            et al.'s sizes it is most of a replication's time, even generating only the
+            samples its pairs compare (about 15 of the 30 per condition).
         fhd_window, fhd_window_stride: the windows of the windowed FHD, in frames (32 frames,
             about a second at 30 fps, every 16).
-        wrong_text: score the ``wrong_text`` row (a second sampling run per replication, with
-            each clip's text replaced by another clip's); False leaves it undefined.
+        wrong_text: score the ``wrong_text`` row (each clip's text replaced by another clip's,
+            blended with the replication's own body branch: a second text-branch sampling run
+            per replication); False leaves it undefined.
         sampler, num_steps, guidance, blend_passes, precision: generation, as
             ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.
