@@ -765,6 +765,7 @@ def _save_mp4(
         _run_ffmpeg(command, name)
 
 
+@functools.lru_cache(maxsize=8)
 def _truetype(path: str, size: float) -> ImageFont.FreeTypeFont:
     """Return the font file at ``path`` loaded at ``size`` pixels, read once per process."""
     return ImageFont.truetype(path, size)
