@@ -27,7 +27,9 @@ def test_profile_prints_the_table_timings_and_the_profile(
 def test_profile_takes_the_size_of_multimodality(
     tiny_model, tiny_dataset, tiny_evaluator, capsys, load_script
 ) -> None:
-    extra = ["--top", "60", "--multimodality", "--mm-conditions", "3", "--mm-samples", "4"]
+    # Every function listed: at this size MultiModality's share of the time, and so its rank,
+    # depends on the machine's load (60 lines missed it once).
+    extra = ["--top", "5000", "--multimodality", "--mm-conditions", "3", "--mm-samples", "4"]
     out = _profile(load_script, capsys, tiny_model, tiny_dataset, tiny_evaluator, *extra)
     assert "MultiModality in 1 of 1 replications (3 conditions × 4 samples)" in out
     assert "_multimodality" in out  # the profile names where MultiModality's time went
