@@ -992,14 +992,6 @@ class _Animation:
         self.clock.draw(self.pixels, self.cell.clock_label(frame))
 
 
-def _blit_frames(figure: Figure, cell: _Cell, count: int) -> Iterator[int]:
-    """Yield ``0 .. count - 1`` with that frame drawn on ``figure``'s canvas (``_Animation``)."""
-    animation = _Animation(figure, cell)
-    for frame in range(count):
-        animation.draw(frame)
-        yield frame
-
-
 def _check_suffix(out: Path, allowed: Sequence[str]) -> str:
     suffix = out.suffix.lower()
     if suffix not in allowed:
@@ -1166,7 +1158,7 @@ def _paint_strip(
     the panes' still parts and paints the frame's moving parts on top (``_Painter``, the clock
     stamped, as in an animation). Creating panes for every frame was most of a strip's time;
     what differs from drawing every cell in full is what differs in an animation's frames
-    (``_blit_frames``).
+    (``_Animation``).
     """
     for cell in cells:
         for artist in (*cell.moving_artists(), cell.clock):

@@ -30,10 +30,11 @@ def _full_draws(scene) -> list[np.ndarray]:
 
 def _blitted(scene) -> list[np.ndarray]:
     figure, cell = render._animation_figure(scene, "make a fist", DPI)
-    return [
-        np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float)
-        for _ in render._blit_frames(figure, cell, scene.times.size)
-    ]
+    animation, frames = render._Animation(figure, cell), []
+    for frame in range(scene.times.size):
+        animation.draw(frame)
+        frames.append(np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float))
+    return frames
 
 
 def test_blitted_frames_match_full_draws(scene) -> None:
@@ -68,8 +69,9 @@ def test_clock_stamp_matches_matplotlib_text_position_and_colour(scene) -> None:
     cell.show(2)
     figure.canvas.draw()
     reference = np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float).copy()
-    for _ in render._blit_frames(figure, cell, 3):
-        pass
+    animation = render._Animation(figure, cell)
+    for frame in range(3):
+        animation.draw(frame)
     stamped = np.asarray(figure.canvas.buffer_rgba())[..., :3].astype(float)
     box = cell.clock.get_window_extent(figure.canvas.get_renderer())
     top = int(figure.bbox.height - box.y1)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import torch
@@ -68,49 +69,13 @@ def generate_rows(
     model: LoadedModel,
     text_embeddings: torch.Tensor,
     conditions: Sequence[Condition],
-    num_samples: int = 1,
-    sampler: str = "dpm",
-    num_steps: int | None = None,
-    seed: int = 0,
-    guidance: float | None = None,
-    blend_passes: int = 3,
-    batch_size: int = 32,
-    precision: str = "float32",
-    noise: str = "batch",
+    **settings: Any,
 ) -> dict[str, list[np.ndarray]]:
-    """Return, per row of ``GENERATED_ROWS``, each condition's hands ``(samples, frames, 30, 3)``.
-
-    Args:
-        model: a loaded BOTH2Hands model folder.
-        text_embeddings: ``(conditions, ...)`` the text denoiser's input for each condition's text
-            (``HandDenoiser.encode_text``).
-        conditions: clips at the model's frame rate, each with the text to generate for.
-        num_samples: samples per condition (MultiModality needs several).
-        sampler, num_steps, guidance, blend_passes, precision: as ``Both2HandsPipeline.__call__``
-            (``guidance`` None: the model's ``config.guidance``).
-        seed: seeds all noise; the same arguments give the same hands.
-        batch_size: windows × samples sampled in one batch (32 was the fastest of 16–256 on
-            the 2-core CPU with the default model).
-        noise: ``"batch"`` (the protocol's one stream) or ``"request"`` (each condition the noise
-            a pipeline call for it alone draws); see ``both2hands.generation``.
-
-    The hands are local axis-angle (SMPL-H joints 22–51), float64, one array per condition in
-    ``conditions`` order, for the clip's own body.
-    """
-    rows = generate_global_rows(
-        model,
-        text_embeddings,
-        conditions,
-        num_samples=num_samples,
-        sampler=sampler,
-        num_steps=num_steps,
-        seed=seed,
-        guidance=guidance,
-        blend_passes=blend_passes,
-        batch_size=batch_size,
-        precision=precision,
-        noise=noise,
-    )
+    """Return, per row of ``GENERATED_ROWS``, each condition's hands ``(samples, frames, 30, 3)``:
+    ``generate_global_rows`` with the same arguments, every row as local axis-angle (SMPL-H
+    joints 22–51), float64, one array per condition in ``conditions`` order, for the clip's own
+    body."""
+    rows = generate_global_rows(model, text_embeddings, conditions, **settings)
     return {row: rows.local(model, row) for row in GENERATED_ROWS}
 
 
@@ -129,13 +94,26 @@ def generate_global_rows(
     noise: str = "batch",
     body_branch: Sequence[torch.Tensor] | None = None,
 ) -> GlobalRows:
-    """Return every condition's rows as global hands; the arguments as ``generate_rows``.
+    """Return every condition's rows (``GENERATED_ROWS``) as physical global hands.
 
-    ``body_branch``: per condition, a previous run's body branch ``(samples, frames, 30, 9)``
-    (``GlobalRows.hands[k].body_branch``) to blend with instead of sampling the body branch; the
-    body-to-hand denoiser is then not run, and the texts' noise is drawn as a text-only run
-    draws it (with ``noise="batch"``, not what a run that samples both branches gave its text
-    branch).
+    Args:
+        model: a loaded BOTH2Hands model folder.
+        text_embeddings: ``(conditions, ...)`` the text denoiser's input for each condition's text
+            (``HandDenoiser.encode_text``).
+        conditions: clips at the model's frame rate, each with the text to generate for.
+        num_samples: samples per condition (MultiModality needs several).
+        sampler, num_steps, guidance, blend_passes, precision: as ``Both2HandsPipeline.__call__``
+            (``guidance`` None: the model's ``config.guidance``).
+        seed: seeds all noise; the same arguments give the same hands.
+        batch_size: windows × samples sampled in one batch (32 was the fastest of 16–256 on
+            the 2-core CPU with the default model).
+        noise: ``"batch"`` (the protocol's one stream) or ``"request"`` (each condition the noise
+            a pipeline call for it alone draws); see ``both2hands.generation``.
+        body_branch: per condition, a previous run's body branch ``(samples, frames, 30, 9)``
+            (``GlobalRows.hands[k].body_branch``) to blend with instead of sampling the body
+            branch; the body-to-hand denoiser is then not run, and the texts' noise is drawn as
+            a text-only run draws it (with ``noise="batch"``, not what a run that samples both
+            branches gave its text branch).
     """
     config = model.config
     for condition in conditions:

@@ -33,10 +33,6 @@ from both2hands.geometry.skeleton import (
     Skeleton,
 )
 
-_HAND_PARENTS_FROM_LEFT_WRIST = [
-    PARENTS[j] - LEFT_WRIST for j in range(HAND_JOINTS.start, HAND_JOINTS.stop)
-]
-
 __all__ = [
     "FEATURE_DIM",
     "MotionFeatures",
@@ -45,6 +41,10 @@ __all__ = [
     "local_hand_features",
     "motion_features",
     "project_hands",
+]
+
+_HAND_PARENTS_FROM_LEFT_WRIST = [
+    PARENTS[j] - LEFT_WRIST for j in range(HAND_JOINTS.start, HAND_JOINTS.stop)
 ]
 
 FEATURE_DIM = 9
