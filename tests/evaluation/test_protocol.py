@@ -270,13 +270,15 @@ def test_resume_on_the_command_line_needs_the_protocol_and_out(
 
 
 _DISTRIBUTED_PROTOCOL = """
-import json, sys
+import json, os, sys
 from both2hands.evaluation import ProtocolConfig, run_protocol
 
 config = ProtocolConfig(replications=5, mm_conditions=3, mm_samples=2, mm_pairs=2, num_steps=2)
 model, data, evaluator, out = sys.argv[1:5]
 run = run_protocol(model, data, evaluator, "ddim", 3, out=out, config=config)
-print("ROWS " + json.dumps(run.rows))
+# A file per process: two processes' long lines on one pipe can interleave mid-line.
+with open(f"{out}.rows{os.environ.get('RANK', '0')}", "w") as rows:
+    json.dump(run.rows, rows)
 """
 
 
@@ -317,7 +319,7 @@ def test_two_processes_share_the_replications_and_give_the_one_process_table(
         "[process 1] replication 2/3",
     ]
     assert sum(line.startswith("test: 40 clips, 3 replications") for line in two) == 1
-    rows = [json.loads(line[5:]) for line in two if line.startswith("ROWS ")]
+    rows = [json.loads(path.read_text()) for path in sorted(tmp_path.glob("two.json.rows*"))]
     assert len(rows) == 2 and rows[0] == rows[1]  # every process returns the whole table
     assert written["two"]["rows"] == written["one"]["rows"]
     assert written["two"]["processes"] == 2 and written["one"]["processes"] == 1
