@@ -29,10 +29,17 @@ BETA_SCHEDULES = ("linear", "scaled_linear", "squaredcos_cap_v2")
 
 @dataclass(frozen=True)
 class DiffusionConfig:
-    """The forward process: BOTH2Hands uses T = 1000 steps on a cosine schedule, predicting x0."""
+    """The forward process: BOTH2Hands uses T = 1000 steps on a cosine schedule, predicting x0.
+
+    ``snr_shift`` s divides the schedule's signal-to-noise ratio at every step by s²
+    (``ᾱ' = ᾱ / (ᾱ + s² (1 - ᾱ))``), as resolution-shifted schedules do for large images: a
+    300-frame window averages its noise over many frames, so its coarse structure (when a hand
+    moves) is already decided at noise levels that hide a single frame. 1 is the paper's schedule.
+    """
 
     num_train_timesteps: int = 1000
     beta_schedule: str = "squaredcos_cap_v2"
+    snr_shift: float = 1.0
 
     def __post_init__(self) -> None:
         if self.num_train_timesteps < 1:
@@ -45,10 +52,35 @@ class DiffusionConfig:
                 f"beta_schedule must be one of {', '.join(BETA_SCHEDULES)}, got "
                 f"{self.beta_schedule!r}."
             )
+        if not self.snr_shift > 0:
+            raise ValueError(
+                f"snr_shift (the divisor of the schedule's signal-to-noise ratio, squared) must "
+                f"be positive, got {self.snr_shift}."
+            )
+
+    def betas(self) -> torch.Tensor:
+        """Return the forward-process betas ``(T,)`` float32 of the named schedule, shifted by
+        ``snr_shift`` (the betas whose cumulative product is the shifted ᾱ)."""
+        betas = beta_schedule(self.beta_schedule, self.num_train_timesteps)
+        if self.snr_shift == 1.0:
+            return betas
+        alpha_bar = torch.cumprod(1.0 - betas.double(), dim=0)
+        shifted = alpha_bar / (alpha_bar + self.snr_shift**2 * (1.0 - alpha_bar))
+        previous = torch.cat([shifted.new_ones(1), shifted[:-1]])
+        return (1.0 - shifted / previous).float()
+
+    def alphas_cumprod(self) -> torch.Tensor:
+        """Return ᾱ_t ``(T,)`` float32, the cumulative product as the ``diffusers`` schedulers
+        compute it."""
+        return torch.cumprod(1.0 - self.betas(), dim=0)
 
     def scheduler_kwargs(self) -> dict:
-        """Return the keyword arguments of the ``diffusers`` schedulers the samplers reproduce."""
-        return dict(asdict(self), prediction_type="sample")
+        """Return the keyword arguments of the ``diffusers`` schedulers the samplers reproduce
+        (a shifted schedule as its ``trained_betas``)."""
+        kwargs = dict(asdict(self), prediction_type="sample")
+        if kwargs.pop("snr_shift") != 1.0:
+            kwargs["trained_betas"] = self.betas().tolist()
+        return kwargs
 
 
 class MotionDiffusion:
@@ -60,8 +92,7 @@ class MotionDiffusion:
 
     def __init__(self, config: DiffusionConfig | None = None) -> None:
         self.config = config or DiffusionConfig()
-        betas = beta_schedule(self.config.beta_schedule, self.config.num_train_timesteps)
-        self._alphas_cumprod = torch.cumprod(1.0 - betas, dim=0)
+        self._alphas_cumprod = self.config.alphas_cumprod()
 
     @property
     def num_train_timesteps(self) -> int:

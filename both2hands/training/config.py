@@ -169,10 +169,19 @@ class Stage1Config:
     """``l1``: the velocity and acceleration terms take absolute errors (a total-variation
     penalty, which favours held poses joined by steps); ``l2``: squared ones (MDM's form), which
     charge small changes little and large ones much."""
+    reconstruction_norm: str = "l1"
+    """How both denoisers' x0 error is measured: ``l1`` the paper's (eq. 5, 9), whose minimiser
+    under uncertainty is the median; ``l2`` the squared error (MDM's), whose minimiser is the
+    mean."""
 
     def __post_init__(self) -> None:
         _check_temporal("stage1", self.velocity_loss, self.acceleration_loss)
         _check_norm("stage1", self.temporal_norm)
+        if self.reconstruction_norm not in TEMPORAL_NORMS:
+            raise ValueError(
+                "stage1.reconstruction_norm must be one of "
+                f"{', '.join(TEMPORAL_NORMS)}, got {self.reconstruction_norm!r}."
+            )
         if self.temporal_signal_power < 0:
             raise ValueError(
                 "stage1.temporal_signal_power must be non-negative, got "

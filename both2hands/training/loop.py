@@ -391,6 +391,7 @@ def _optimisation(run: _Run) -> _Optimisation:
         config.stage1.acceleration_loss,
         config.stage1.temporal_signal_power,
         config.stage1.temporal_norm,
+        config.stage1.reconstruction_norm,
     )
     stage2 = Stage2Objective(
         run.blender,

@@ -160,7 +160,8 @@ def _denoise_both(
 
 
 class Stage1Objective(nn.Module):
-    """Trains both denoisers jointly: ``L_body`` (eq. 5) + ``L_text`` (eq. 9), both L1 on x0,
+    """Trains both denoisers jointly: ``L_body`` (eq. 5) + ``L_text`` (eq. 9), both L1 on x0
+    (squared with ``reconstruction_norm="l2"``),
     plus ``summary_loss`` times the text denoiser's summary loss (``summary_l1``) when positive."""
 
     def __init__(
@@ -173,6 +174,7 @@ class Stage1Objective(nn.Module):
         acceleration_loss: float = 0.0,
         temporal_signal_power: float = 0.0,
         temporal_norm: str = "l1",
+        reconstruction_norm: str = "l1",
     ) -> None:
         super().__init__()
         if summary_loss and not text_denoiser.config.summary_head:
@@ -184,6 +186,7 @@ class Stage1Objective(nn.Module):
         self.temporal = (velocity_loss, acceleration_loss)
         self.temporal_signal_power = temporal_signal_power
         self.temporal_norm = temporal_norm
+        self.reconstruction_norm = reconstruction_norm
 
     def _temporal_weight(self, timesteps: torch.Tensor) -> torch.Tensor | None:
         """Return ``ᾱ_t ** temporal_signal_power`` per sample, or None for uniform weights."""
@@ -199,8 +202,9 @@ class Stage1Objective(nn.Module):
         hands_body, hands_local = _denoise_both(
             self.body_denoiser, self.text_denoiser, self.diffusion, batch, text, draw
         )
-        loss_body = masked_l1(hands_body, batch.hands_global, batch.padding)
-        loss_text = masked_l1(hands_local, batch.hands_local, batch.padding)
+        norm = self.reconstruction_norm
+        loss_body = masked_l1(hands_body, batch.hands_global, batch.padding, norm=norm)
+        loss_text = masked_l1(hands_local, batch.hands_local, batch.padding, norm=norm)
         losses = {"loss": loss_body + loss_text, "loss_body": loss_body, "loss_text": loss_text}
         temporal = [
             temporal_l1(

@@ -42,8 +42,10 @@ def _fake_prediction(sample: torch.Tensor, timestep: int) -> torch.Tensor:
         ("dpm", 33),
     ],
 )
-def test_sampler_matches_diffusers_step_for_step(schedule, name, steps):
-    config = DiffusionConfig(beta_schedule=schedule)
+@pytest.mark.parametrize("shift", [1.0, 3.0])
+def test_sampler_matches_diffusers_step_for_step(schedule, name, steps, shift):
+    # A shifted schedule reaches diffusers as its trained_betas.
+    config = DiffusionConfig(beta_schedule=schedule, snr_shift=shift)
     ours = MotionDiffusion(config).sampler(name, steps)
     reference = _reference(name, config, steps)
     assert torch.equal(ours.timesteps, reference.timesteps)

@@ -1,4 +1,5 @@
-"""The text denoiser's auxiliary summary loss (``summary_head``, ``stage1.summary_loss``)."""
+"""The text denoiser's auxiliary summary loss (``summary_head``, ``stage1.summary_loss``) and the
+stage-1 reconstruction norm (``stage1.reconstruction_norm``)."""
 
 import pytest
 import torch
@@ -6,8 +7,9 @@ import torch
 from both2hands.diffusion import DiffusionConfig, MotionDiffusion
 from both2hands.models import DenoiserConfig, HandDenoiser
 from both2hands.text import TinyClipTextEncoder
+from both2hands.training.config import Stage1Config
 from both2hands.training.data import FeatureBatch
-from both2hands.training.objectives import NoiseDraw, Stage1Objective, summary_l1
+from both2hands.training.objectives import NoiseDraw, Stage1Objective, _denoise_both, summary_l1
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
@@ -108,3 +110,30 @@ def test_stage1_loss_adds_the_weighted_summary_loss():
         losses["loss_body"] + losses["loss_text"] + 0.5 * losses["loss_summary"],
     )
     assert losses["loss_text"] > 0 and losses["loss_summary"] > 0
+
+
+@pytest.mark.parametrize("norm", ["l1", "l2"])
+def test_stage1_reconstruction_norm_is_the_mean_absolute_or_squared_error(norm):
+    text_denoiser = _denoiser().eval()
+    body_denoiser = HandDenoiser(
+        DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
+    ).eval()
+    diffusion = MotionDiffusion(DiffusionConfig())
+    batch, text = _batch(), text_denoiser.encode_text(ENCODER, TEXTS)
+    draw = NoiseDraw.draw(batch, diffusion, 0.0, torch.Generator().manual_seed(0))
+    losses = Stage1Objective(body_denoiser, text_denoiser, diffusion, reconstruction_norm=norm)(
+        batch, text, draw
+    )
+    hands_body, hands_local = _denoise_both(
+        body_denoiser, text_denoiser, diffusion, batch, text, draw
+    )
+    real = ~batch.padding
+    for name, prediction, target in (
+        ("loss_body", hands_body, batch.hands_global),
+        ("loss_text", hands_local, batch.hands_local),
+    ):
+        error = (prediction - target)[real]  # (real frames, 30, 9)
+        expected = error.square().mean() if norm == "l2" else error.abs().mean()
+        torch.testing.assert_close(losses[name], expected)
+    with pytest.raises(ValueError, match="stage1.reconstruction_norm must be one of l1, l2"):
+        Stage1Config(reconstruction_norm="huber")

@@ -1,0 +1,6 @@
+# A 600-step stage-1 pilot of the default recipe with the noise schedule's signal-to-noise ratio
+# divided by 9 (diffusion.snr_shift: 3), read against pilot_600.yaml (docs/notes/experiments.md).
+base: pilot_600.yaml
+model:
+  diffusion: {snr_shift: 3.0}
+output_dir: runs/exp/snr_shift3_600
