@@ -17,6 +17,7 @@ import torch
 __all__ = [
     "FHD_WINDOW",
     "FHD_WINDOW_STRIDE",
+    "TIE_TOLERANCE",
     "GaussianStats",
     "compact_pairs",
     "diversity",
@@ -35,6 +36,9 @@ __all__ = [
 ]
 
 
+TIE_TOLERANCE = 1e-5
+"""Distances within this fraction of the own motion's (at least 1) count as tied in R-precision:
+identical motions embedded in different batches or thread counts differ by float rounding."""
 FHD_WINDOW = 32
 """Frames of a windowed-FHD window (about a second at 30 fps)."""
 FHD_WINDOW_STRIDE = 16
@@ -127,7 +131,8 @@ def r_precision(
     Pairs are shuffled with ``rng`` and cut into batches of ``batch_size`` (an incomplete last
     batch is dropped, as in Guo et al.); in each batch every text ranks the batch's motions by
     Euclidean distance, and top-k is the fraction of texts whose own motion is among the k
-    nearest. Chance level is ``k / batch_size``.
+    nearest. Chance level is ``k / batch_size``. Motions at the own motion's distance (within
+    ``TIE_TOLERANCE``, relative) share its rank at random: each counts its expected hit.
     """
     text_features, motion_features = _as_array(text_features), _as_array(motion_features)
     if text_features.shape != motion_features.shape:
@@ -146,9 +151,13 @@ def r_precision(
     for batch in order:
         distances = euclidean_distances(text_features[batch], motion_features[batch])
         own = np.diag(distances)[:, None]
-        # Ties count against the text: its motion's rank is the number of motions at most as far.
-        rank = np.sum(distances <= own, axis=1)
-        hits += [(rank <= k).sum() for k in range(1, top_k + 1)]
+        # Motions as far as the text's own (to float rounding) are tied with it and the tie is
+        # broken at random: top-k holds the own motion with probability (k - nearer) / tied.
+        # So a row whose motions all look the same scores chance, whatever the rounding.
+        tolerance = TIE_TOLERANCE * np.maximum(own, 1.0)
+        nearer = np.sum(distances < own - tolerance, axis=1)
+        tied = np.sum(np.abs(distances - own) <= tolerance, axis=1)
+        hits += [np.clip((k - nearer) / tied, 0.0, 1.0).sum() for k in range(1, top_k + 1)]
     return hits / count
 
 

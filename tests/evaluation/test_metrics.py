@@ -63,6 +63,23 @@ def test_r_precision_counts_ranks_by_euclidean_distance() -> None:
     np.testing.assert_allclose(scores, [1 / 3, 2 / 3, 1.0])
 
 
+def test_r_precision_shares_a_tied_rank_at_random() -> None:
+    texts = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [30.0, 0.0]])
+    # Every motion the same, up to float rounding: each text's own motion is tied with all four,
+    # so it is in the top k with probability k / 4, whatever the rounding.
+    same = np.full((4, 2), 3.0) + np.array([[0.0], [1e-12], [-1e-12], [2e-12]])
+    scores = r_precision(texts, same, np.random.default_rng(0), batch_size=4, top_k=3)
+    np.testing.assert_allclose(scores, [1 / 4, 2 / 4, 3 / 4])
+    # Text 0: its own motion (distance 1) is tied with motion 2 and behind motion 1 (nearer).
+    # Text 1: its own motion (10.5) is behind motions 0 (9) and 2 (10.05); text 2's own (20.02)
+    # is behind motions 0 (19) and 3 (20); text 3's own motion is nearest.
+    texts = np.array([[0.0, 0.0], [10.0, 0.0], [20.0, 0.0], [40.0, 0.0]])
+    motions = np.array([[1.0, 0.0], [-0.5, 0.0], [0.0, 1.0], [40.0, 0.0]])
+    scores = r_precision(texts, motions, np.random.default_rng(0), batch_size=4, top_k=3)
+    # top-1: 0 + 0 + 0 + 1; top-2: 1/2 + 0 + 0 + 1; top-3: 1 + 1 + 1 + 1.
+    np.testing.assert_allclose(scores, [1 / 4, 1.5 / 4, 4 / 4])
+
+
 def test_r_precision_of_unrelated_features_is_at_chance() -> None:
     rng = np.random.default_rng(3)
     texts, motions = rng.normal(size=(32 * 300, 4)), rng.normal(size=(32 * 300, 4))
