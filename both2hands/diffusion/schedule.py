@@ -32,9 +32,9 @@ class DiffusionConfig:
     """The forward process: BOTH2Hands uses T = 1000 steps on a cosine schedule, predicting x0.
 
     ``snr_shift`` s divides the schedule's signal-to-noise ratio at every step by s²
-    (``ᾱ' = ᾱ / (ᾱ + s² (1 - ᾱ))``), as resolution-shifted schedules do for large images: a
-    300-frame window averages its noise over many frames, so its coarse structure (when a hand
-    moves) is already decided at noise levels that hide a single frame. 1 is the paper's schedule.
+    (``ᾱ' = ᾱ / (ᾱ + s² (1 - ᾱ))``), as resolution-shifted schedules do for large images, whose
+    coarse structure is visible through more noise than a single pixel's; s > 1 spends more of
+    training and sampling at high noise. 1 is the paper's schedule.
     """
 
     num_train_timesteps: int = 1000
