@@ -15,9 +15,9 @@ each row, the ground truth (``real``) and the reference rows with the trained ev
   FHD of hand-autoencoder codes pooled over short windows (``metrics.window_features``).
 
 Reference rows (``REFERENCE_ROWS``) are scored exactly like the model's: ``wrong_text`` (the
-blended output for another clip's text, on the same body branch); ``restyled`` (the ground truth's own hand
-programs rendered again with a hand style drawn afresh, as the generator draws it: what a model
-that matches the data would score); and four hand-made ones that a model should beat
+blended output for another clip's text, on the same body branch); ``restyled`` (the ground
+truth's own hand programs rendered again with a hand style drawn afresh, as the generator draws
+it: what a model that matches the data would score); and four hand-made ones that a model should beat
 (``references``): ``static_template``, ``snapped``, ``most_common_shape`` and ``mean_pose``.
 
 The reference distribution of FID and FHD is the ground truth of the dataset's splits other than

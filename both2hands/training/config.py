@@ -96,10 +96,10 @@ TEMPORAL_NORMS = ("l1", "l2")
 square (MDM's geometric losses)."""
 
 
-def _check_norm(section: str, norm: str) -> None:
+def _check_norm(section: str, norm: str, key: str = "temporal_norm") -> None:
     if norm not in TEMPORAL_NORMS:
         raise ValueError(
-            f"{section}.temporal_norm must be one of {', '.join(TEMPORAL_NORMS)}, got {norm!r}."
+            f"{section}.{key} must be one of {', '.join(TEMPORAL_NORMS)}, got {norm!r}."
         )
 
 
@@ -177,11 +177,7 @@ class Stage1Config:
     def __post_init__(self) -> None:
         _check_temporal("stage1", self.velocity_loss, self.acceleration_loss)
         _check_norm("stage1", self.temporal_norm)
-        if self.reconstruction_norm not in TEMPORAL_NORMS:
-            raise ValueError(
-                "stage1.reconstruction_norm must be one of "
-                f"{', '.join(TEMPORAL_NORMS)}, got {self.reconstruction_norm!r}."
-            )
+        _check_norm("stage1", self.reconstruction_norm, "reconstruction_norm")
         if self.temporal_signal_power < 0:
             raise ValueError(
                 "stage1.temporal_signal_power must be non-negative, got "

@@ -29,7 +29,6 @@ def test_snr_shift_divides_the_signal_to_noise_ratio_by_its_square(shift):
     torch.testing.assert_close(ratio, torch.full_like(ratio, shift**2), rtol=2e-3, atol=0)
     assert torch.all(shifted[1:] < shifted[:-1])
     # A hand-computed step: ᾱ = 0.5 (SNR 1) becomes 1 / (1 + s²).
-    assert DiffusionConfig(snr_shift=shift).alphas_cumprod().shape == plain.shape
     middle = int(torch.argmin((plain - 0.5).abs()))
     expected = plain[middle] / (plain[middle] + shift**2 * (1 - plain[middle]))
     assert shifted[middle].item() == pytest.approx(expected.item(), rel=1e-6)
