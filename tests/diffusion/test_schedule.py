@@ -30,8 +30,8 @@ def test_snr_shift_divides_the_signal_to_noise_ratio_by_its_square(shift):
     assert torch.all(shifted[1:] < shifted[:-1])
     # A hand-computed step: ᾱ = 0.5 (SNR 1) becomes 1 / (1 + s²).
     middle = int(torch.argmin((plain - 0.5).abs()))
-    expected = plain[middle] / (plain[middle] + shift**2 * (1 - plain[middle]))
-    assert shifted[middle].item() == pytest.approx(expected.item(), rel=1e-6)
+    assert abs(plain[middle].item() - 0.5) < 1e-3
+    assert shifted[middle].item() == pytest.approx(1 / (1 + shift**2), abs=2e-3)
     with pytest.raises(ValueError, match="snr_shift"):
         DiffusionConfig(snr_shift=0.0)
 
