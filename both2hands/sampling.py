@@ -37,10 +37,12 @@ def _guided(
     text: torch.Tensor,
     guidance: float,
     padding_mask: torch.Tensor | None,
+    timing: torch.Tensor | None = None,
 ) -> torch.Tensor:
-    """Return the classifier-free-guided x0: ``x0_null + s (x0_text - x0_null)``; s = 1 is plain."""
+    """Return the classifier-free-guided x0: ``x0_null + s (x0_text - x0_null)``; s = 1 is plain.
+    Both predictions are told the same ``timing`` (activity bins, or None)."""
     if guidance == 1.0:
-        return denoiser(sample, timestep, text=text, padding_mask=padding_mask)
+        return denoiser(sample, timestep, text=text, padding_mask=padding_mask, timing=timing)
     batch = sample.shape[0]
     drop = torch.cat((torch.zeros(batch, dtype=torch.bool), torch.ones(batch, dtype=torch.bool)))
     mask = None if padding_mask is None else padding_mask.repeat(2, 1)
@@ -50,6 +52,7 @@ def _guided(
         text=text.repeat(2, *([1] * (text.dim() - 1))),
         padding_mask=mask,
         drop_text=drop.to(sample.device),
+        timing=None if timing is None else timing.repeat(2, 1),
     )
     conditional, unconditional = both[:batch], both[batch:]
     return unconditional + guidance * (conditional - unconditional)
@@ -92,6 +95,8 @@ def sample_branches(
             normal draws), drawn by the caller; None: drawn here from ``generator``, the body
             branch's first.
         show_progress: a tqdm bar over the steps.
+        A text denoiser with ``timing_bins`` is told each hand's activity bin, drawn once from its
+        timing head (from ``generator``, after the initial noise) and held over the steps.
         precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
             matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
             with bfloat16 instructions and on GPUs; results differ slightly from float32.
@@ -100,8 +105,11 @@ def sample_branches(
     branches = {}
     if body_denoiser is not None:
         branches["body"] = lambda x, t: body_denoiser(x, t, body=body, padding_mask=padding_mask)
+    timing = None  # the text branch's activity bins, drawn after the initial noise
     if text_denoiser is not None:
-        branches["text"] = lambda x, t: _guided(text_denoiser, x, t, text, guidance, padding_mask)
+        branches["text"] = lambda x, t: _guided(
+            text_denoiser, x, t, text, guidance, padding_mask, timing
+        )
     if not branches:
         raise ValueError("sample_branches needs a body denoiser, a text denoiser or both.")
     device = (body if body is not None else text).device
@@ -117,6 +125,8 @@ def sample_branches(
         * samplers[name].init_noise_sigma
         for name in branches
     }
+    if text_denoiser is not None and text_denoiser.config.timing_bins:
+        timing = text_denoiser.sample_timing(text, generator)
     timesteps = next(iter(samplers.values())).timesteps
     for timestep in tqdm(
         timesteps, desc=f"{sampler} sampling", disable=not show_progress, leave=False

@@ -18,6 +18,13 @@ With ``hand_text_layers > 0`` as well, a small reader first asks the words once 
 two hand identities are the queries of its decoder layers, and what each reads (a per-hand code)
 is added to all of that hand's tokens, so that the frame tokens start from what the text asks of
 their hand instead of each having to find it among the words.
+With ``timing_bins`` as well, each hand is told when it moves: the window is cut into that many
+equal spans of time, and the span holding the centroid of the hand's motion energy
+(``activity_bins``) is embedded and added to the hand's code. In training the bin is the ground
+truth's; a timing head on the hand's code learns its distribution given the text, and sampling
+draws each hand's bin from it once and holds it over the steps. A text fixes what a hand does, not
+when it starts, and a denoiser that must find the timing in the noise makes, for every seed, the
+average over all timings (a held hand); told the timing, it makes one motion at that time.
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -40,7 +47,7 @@ from both2hands.models.layers import (
 )
 from both2hands.text.base import token_padding_mask
 
-__all__ = ["DenoiserConfig", "HandDenoiser"]
+__all__ = ["DenoiserConfig", "HandDenoiser", "activity_bins"]
 
 
 def _check_dependent(name: str, value: float, needs: dict[str, int | bool]) -> None:
@@ -81,6 +88,10 @@ class DenoiserConfig:
     """A linear head that predicts each hand's mean local features over the window from that
     hand's code alone (``summarize``), for an auxiliary stage-1 loss whose weight is a training
     option (``stage1.summary_loss`` of the recipe). Needs ``hand_text_layers``."""
+    timing_bins: int = 0
+    """Spans of the window a hand's activity time is told in, with a timing head that predicts
+    it from the hand's code (0: none). Needs ``hand_text_layers``; trained by
+    ``stage1.timing_loss``."""
     output_smoothing: int = 0
     """Kernel (odd, frames) of a learned depthwise temporal convolution over the output, started as
     a binomial smoother, so that frames of neighbouring tokens agree (0: none, as the paper)."""
@@ -112,6 +123,11 @@ class DenoiserConfig:
             raise ValueError(
                 "summary_head reads the per-hand codes: it needs hand_text_layers > 0, got "
                 f"hand_text_layers={self.hand_text_layers}."
+            )
+        if self.timing_bins and not self.hand_text_layers:
+            raise ValueError(
+                "timing_bins is told through the per-hand codes: it needs hand_text_layers > 0, "
+                f"got hand_text_layers={self.hand_text_layers}."
             )
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
@@ -176,6 +192,12 @@ class HandDenoiser(nn.Module):
         if config.summary_head:
             joints_per_hand = config.hand_joints // 2
             self.summary_head = nn.Linear(config.latent_dim, joints_per_hand * config.feature_dim)
+        if config.timing_bins:
+            # Row ``timing_bins`` is "timing unknown": what a caller that tells none gets, and
+            # what training gives with the text's dropout probability.
+            self.timing_embedding = nn.Embedding(config.timing_bins + 1, config.latent_dim)
+            nn.init.normal_(self.timing_embedding.weight, std=0.5)
+            self.timing_head = nn.Linear(config.latent_dim, config.timing_bins)
         if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
             self.transformer = nn.TransformerDecoder(layer, config.num_layers)
@@ -238,6 +260,7 @@ class HandDenoiser(nn.Module):
         text: torch.Tensor | None = None,
         padding_mask: torch.Tensor | None = None,
         drop_text: torch.Tensor | None = None,
+        timing: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Return the predicted clean hands ``(batch, frames, 30, 9)``.
 
@@ -251,6 +274,10 @@ class HandDenoiser(nn.Module):
             drop_text: ``(batch,)`` True where the text is replaced by the learned null embedding
                 (classifier-free guidance); by default sampled with ``condition_dropout`` in
                 training and never at inference.
+            timing: ``(batch, 2)`` integer activity bins of the left and right hand
+                (``activity_bins``; ``timing_bins`` means unknown), with ``timing_bins``; None:
+                unknown. In training a given bin is replaced by unknown with the text's dropout
+                probability.
         """
         batch, frames = noisy_hands.shape[:2]
         if self.uses_body and body is None:
@@ -281,6 +308,8 @@ class HandDenoiser(nn.Module):
         hand_codes = None
         if self.config.hand_text_layers:
             hand_codes = self._hand_codes(memory, memory_mask)
+        if self.config.timing_bins:
+            hand_codes = hand_codes + self._timing_codes(timing, batch, hand_codes.device)
         sequence = self._sequence(prefix, tokens, hand_codes)
         if mask is not None:
             mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
@@ -330,6 +359,42 @@ class HandDenoiser(nn.Module):
         memory, memory_mask = self._memory(words, drop_text)
         summary = self.summary_head(self._hand_codes(memory, memory_mask))
         return summary.reshape(text.shape[0], self.config.hand_joints, self.config.feature_dim)
+
+    def timing_logits(
+        self, text: torch.Tensor, drop_text: torch.Tensor | None = None
+    ) -> torch.Tensor:
+        """Return the timing head's logits ``(batch, 2, timing_bins)``: each hand's activity bin
+        given the text, read from its code alone (``timing_bins``)."""
+        if not self.config.timing_bins:
+            raise ValueError("This denoiser has no timing head (timing_bins is 0).")
+        _, words = self._split_text(text)
+        memory, memory_mask = self._memory(words, drop_text)
+        return self.timing_head(self._hand_codes(memory, memory_mask))
+
+    @torch.no_grad()
+    def sample_timing(
+        self, text: torch.Tensor, generator: torch.Generator | None = None
+    ) -> torch.Tensor:
+        """Return activity bins ``(batch, 2)`` drawn from the timing head given ``text``."""
+        probabilities = self.timing_logits(text).float().softmax(-1)
+        drawn = torch.multinomial(probabilities.flatten(0, 1), 1, generator=generator)
+        return drawn.reshape(text.shape[0], 2)
+
+    def _timing_codes(
+        self, timing: torch.Tensor | None, batch: int, device: torch.device
+    ) -> torch.Tensor:
+        """Return the embedded activity bins ``(batch, 2, latent)`` of ``timing`` (None: unknown)."""
+        unknown = self.config.timing_bins
+        if timing is None:
+            timing = torch.full((batch, 2), unknown, dtype=torch.long, device=device)
+        elif timing.shape != (batch, 2):
+            raise ValueError(
+                f"timing holds one bin per hand: pass shape ({batch}, 2), got {tuple(timing.shape)}."
+            )
+        elif self.training and self.config.condition_dropout > 0:
+            dropped = torch.rand(batch, 2, device=device) < self.config.condition_dropout
+            timing = timing.masked_fill(dropped, unknown)
+        return self.timing_embedding(timing.long().clamp(0, unknown))
 
     def _hand_codes(self, memory: torch.Tensor, memory_mask: torch.Tensor) -> torch.Tensor:
         """Return the per-hand reader's codes ``(batch, 2, latent)`` (left, right)."""
@@ -436,6 +501,31 @@ class HandDenoiser(nn.Module):
         words = self.token_projection(self.token_norm(text[:, 1 : 1 + length].float()))
         words = self.token_positions(words.to(text.dtype))
         return text[:, 0], (words, padding[:, :length])
+
+
+def activity_bins(
+    hands: torch.Tensor, bins: int, padding_mask: torch.Tensor | None = None
+) -> torch.Tensor:
+    """Return each hand's activity bin ``(batch, 2)`` (left, right) of ``hands``
+    ``(batch, frames, joints, features)``, the first half of the joints the left hand's.
+
+    A hand's motion energy between frames t and t + 1 is its squared feature change, placed at
+    t + 0.5; its centroid over the real frames, divided by their number, lies in (0, 1), and the
+    bin is the one of ``bins`` equal spans that holds it. A hand that does not move is at 0.5.
+    """
+    batch, frames = hands.shape[:2]
+    split = rearrange(hands, "b t (h j) f -> b t h (j f)", h=2).float()
+    energy = (split[:, 1:] - split[:, :-1]).square().sum(-1)  # (batch, frames - 1, 2)
+    length = torch.full((batch,), float(frames), device=hands.device)
+    if padding_mask is not None:
+        real = ~padding_mask
+        energy = energy * (real[:, 1:] & real[:, :-1]).to(energy.dtype)[:, :, None]
+        length = real.sum(1).to(energy.dtype).clamp_min(1.0)
+    times = torch.arange(frames - 1, device=hands.device, dtype=energy.dtype) + 0.5
+    total = energy.sum(1)
+    centroid = (energy * times[None, :, None]).sum(1) / total.clamp_min(1e-12)
+    centroid = torch.where(total > 0, centroid / length[:, None], torch.full_like(centroid, 0.5))
+    return (centroid * bins).floor().long().clamp(0, bins - 1)
 
 
 def _binomial_smoother(channels: int, kernel: int) -> nn.Conv1d:

@@ -26,6 +26,7 @@ SIZE_LIMITS: dict[str, tuple[int, int]] = {
     "hand_text_layers": (0, 64),
     "frames_per_token": (1, 64),
     "output_smoothing": (0, 63),
+    "timing_bins": (0, 300),
     "latent_dim": (1, 8192),
     "num_layers": (1, 64),
     "num_heads": (1, 256),

@@ -155,6 +155,10 @@ class Stage1Config:
     """Weight of the text denoiser's auxiliary summary loss: the L1 error of its summary head
     (``model.text_denoiser.summary_head``) against each hand's mean local features over the
     window, on the samples whose text is not dropped (0: none)."""
+    timing_loss: float = 0.0
+    """Weight of the cross-entropy of the text denoiser's timing head
+    (``model.text_denoiser.timing_bins``) against each hand's true activity bin, on the samples
+    whose text is not dropped (0: none)."""
     velocity_loss: float = 0.0
     """Weight of the L1 error of both denoisers' x0 frame-to-frame differences against the ground
     truth's, as MDM's geometric losses (0: none)."""
@@ -185,8 +189,9 @@ class Stage1Config:
             )
         if self.steps < 0:
             raise ValueError(f"stage1.steps must be non-negative, got {self.steps}.")
-        if self.summary_loss < 0:
-            raise ValueError(f"stage1.summary_loss must be non-negative, got {self.summary_loss}.")
+        for name in ("summary_loss", "timing_loss"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"stage1.{name} must be non-negative, got {getattr(self, name)}.")
 
 
 @dataclass(frozen=True)
@@ -264,6 +269,14 @@ class TrainConfig:
                 "stage1.summary_loss trains model.text_denoiser.summary_head: set both (a positive "
                 "weight and summary_head: true) or neither; got "
                 f"stage1.summary_loss={self.stage1.summary_loss} with summary_head={head}."
+            )
+
+        bins = self.model.text_denoiser.timing_bins
+        if bool(self.stage1.timing_loss) != bool(bins):
+            raise ValueError(
+                "stage1.timing_loss trains the timing head of model.text_denoiser.timing_bins: set "
+                f"both (positive) or neither; got stage1.timing_loss={self.stage1.timing_loss} "
+                f"with timing_bins={bins}."
             )
 
     @property

@@ -392,6 +392,7 @@ def _optimisation(run: _Run) -> _Optimisation:
         config.stage1.temporal_signal_power,
         config.stage1.temporal_norm,
         config.stage1.reconstruction_norm,
+        config.stage1.timing_loss,
     )
     stage2 = Stage2Objective(
         run.blender,

@@ -16,6 +16,7 @@ from torch import nn
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton
 from both2hands.models import CrossAttentionBlender, HandDenoiser
+from both2hands.models.denoiser import activity_bins
 from both2hands.projection import project_normalized
 from both2hands.training.config import TEMPORAL_NORMS, BlendLossConfig
 from both2hands.training.data import FeatureBatch
@@ -29,6 +30,8 @@ __all__ = [
     "masked_l1",
     "summary_l1",
     "temporal_l1",
+    "timing_cross_entropy",
+    "true_timing",
 ]
 
 
@@ -155,14 +158,23 @@ def _denoise_both(
         text=text,
         padding_mask=batch.padding,
         drop_text=draw.drop_text,
+        timing=true_timing(text_denoiser, batch),
     )
     return hands_body, hands_local
+
+
+def true_timing(text_denoiser: HandDenoiser, batch: FeatureBatch) -> torch.Tensor | None:
+    """Return the ground truth's activity bins ``(batch, 2)`` that a text denoiser with
+    ``timing_bins`` is told in training, or None for one without."""
+    bins = text_denoiser.config.timing_bins
+    return activity_bins(batch.hands_local, bins, batch.padding) if bins else None
 
 
 class Stage1Objective(nn.Module):
     """Trains both denoisers jointly: ``L_body`` (eq. 5) + ``L_text`` (eq. 9), both L1 on x0
     (squared with ``reconstruction_norm="l2"``),
-    plus ``summary_loss`` times the text denoiser's summary loss (``summary_l1``) when positive."""
+    plus ``summary_loss`` times the text denoiser's summary loss (``summary_l1``) when positive,
+    and ``timing_loss`` times its timing head's cross-entropy (``timing_cross_entropy``)."""
 
     def __init__(
         self,
@@ -175,10 +187,14 @@ class Stage1Objective(nn.Module):
         temporal_signal_power: float = 0.0,
         temporal_norm: str = "l1",
         reconstruction_norm: str = "l1",
+        timing_loss: float = 0.0,
     ) -> None:
         super().__init__()
         if summary_loss and not text_denoiser.config.summary_head:
             raise ValueError("summary_loss needs a text denoiser with a summary head.")
+        if timing_loss and not text_denoiser.config.timing_bins:
+            raise ValueError("timing_loss needs a text denoiser with timing_bins.")
+        self.timing_loss = timing_loss
         self.body_denoiser = body_denoiser
         self.text_denoiser = text_denoiser
         self.diffusion = diffusion
@@ -226,7 +242,27 @@ class Stage1Objective(nn.Module):
         if self.summary_loss:
             losses["loss_summary"] = summary_l1(self.text_denoiser, batch, text, draw.drop_text)
             losses["loss"] = losses["loss"] + self.summary_loss * losses["loss_summary"]
+        if self.timing_loss:
+            losses["loss_timing"] = timing_cross_entropy(
+                self.text_denoiser, batch, text, draw.drop_text
+            )
+            losses["loss"] = losses["loss"] + self.timing_loss * losses["loss_timing"]
         return losses
+
+
+def timing_cross_entropy(
+    text_denoiser: HandDenoiser, batch: FeatureBatch, text: torch.Tensor, drop_text: torch.Tensor
+) -> torch.Tensor:
+    """Return the cross-entropy of the text denoiser's timing head against each hand's true
+    activity bin, averaged over both hands of the samples whose text is not dropped (0 if all
+    are)."""
+    logits = text_denoiser.timing_logits(text, drop_text)
+    target = true_timing(text_denoiser, batch)
+    error = nn.functional.cross_entropy(
+        logits.flatten(0, 1).float(), target.flatten(), reduction="none"
+    )
+    kept = (~drop_text).to(error.dtype).repeat_interleave(2)
+    return (error * kept).sum() / kept.sum().clamp_min(1.0)
 
 
 def summary_l1(

@@ -1,0 +1,185 @@
+"""Each hand told when it moves: activity bins (``activity_bins``), the text denoiser's timing
+condition and head (``timing_bins``), its loss (``stage1.timing_loss``) and its draw in sampling."""
+
+import math
+
+import pytest
+import torch
+
+from both2hands.diffusion import DiffusionConfig, MotionDiffusion
+from both2hands.models import DenoiserConfig, HandDenoiser
+from both2hands.models.denoiser import activity_bins
+from both2hands.sampling import sample_branches
+from both2hands.text import TinyClipTextEncoder
+from both2hands.training.config import ConfigError, load_train_config
+from both2hands.training.data import FeatureBatch
+from both2hands.training.objectives import (
+    NoiseDraw,
+    Stage1Objective,
+    timing_cross_entropy,
+    true_timing,
+)
+
+ENCODER = TinyClipTextEncoder()
+TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
+
+
+def _denoiser(bins: int = 10) -> HandDenoiser:
+    torch.manual_seed(0)
+    config = DenoiserConfig(
+        text_dim=16,
+        text_tokens=12,
+        hand_tokens=True,
+        frames_per_token=2,
+        hand_text_layers=1,
+        timing_bins=bins,
+        latent_dim=32,
+        num_layers=1,
+        num_heads=2,
+        ff_dim=64,
+        dropout=0.0,
+    )
+    return HandDenoiser(config)
+
+
+def _moving_once(frames: int, left_step: int) -> torch.Tensor:
+    """Hands ``(1, frames, 30, 9)``: the left hand changes once, between frames ``left_step``
+    and ``left_step + 1``; the right hand holds still."""
+    hands = torch.zeros(1, frames, 30, 9)
+    hands[0, left_step + 1 :, :15] = 1.0
+    return hands
+
+
+def test_a_hand_that_moves_once_is_binned_at_that_time_and_a_still_one_at_the_middle():
+    # The change lies at 14.5 of 20 frames: 0.725 of the window, the 8th of 10 bins (index 7).
+    bins = activity_bins(_moving_once(20, 14), 10)
+    assert bins.tolist() == [[7, 5]]
+    # Energy at 2.5 and 12.5, four times as much at the later one: centroid 10.5 / 20 = 0.525.
+    hands = torch.zeros(1, 20, 30, 9)
+    hands[0, 3:, :15] = 1.0
+    hands[0, 13:, :15] = 3.0  # a change of 2: four times the squared change of 1
+    assert activity_bins(hands, 10).tolist() == [[5, 5]]
+    assert activity_bins(hands, 4).tolist() == [[2, 2]]  # 0.525 of 4 spans: the third
+
+
+def test_activity_bins_read_only_the_real_frames_of_a_padded_window():
+    # The same 20 frames padded to 32 with garbage: the centroid is over the 20 real frames.
+    hands = torch.cat((_moving_once(20, 4), torch.randn(1, 12, 30, 9) * 5), dim=1)
+    padding = torch.zeros(1, 32, dtype=torch.bool)
+    padding[0, 20:] = True
+    assert activity_bins(hands, 10, padding).tolist() == [[2, 5]]  # 4.5 / 20 = 0.225
+
+
+def test_the_told_timing_changes_the_prediction_and_none_is_the_unknown_bin():
+    denoiser = _denoiser().eval()
+    noisy, steps = torch.randn(3, 8, 30, 9), torch.tensor([500, 500, 500])
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    early = denoiser(noisy, steps, text=text, timing=torch.zeros(3, 2, dtype=torch.long))
+    late = denoiser(noisy, steps, text=text, timing=torch.full((3, 2), 9))
+    assert (early - late).abs().max() > 1e-3
+    unknown = denoiser(noisy, steps, text=text, timing=torch.full((3, 2), 10))
+    torch.testing.assert_close(denoiser(noisy, steps, text=text), unknown)
+    with pytest.raises(ValueError, match=r"timing holds one bin per hand: pass shape \(3, 2\)"):
+        denoiser(noisy, steps, text=text, timing=torch.zeros(3, dtype=torch.long))
+
+
+def test_timing_needs_the_hand_reader_and_a_head_to_ask():
+    with pytest.raises(ValueError, match="timing_bins is told through the per-hand codes"):
+        DenoiserConfig(text_dim=16, text_tokens=12, hand_tokens=True, timing_bins=10)
+    torch.manual_seed(0)
+    plain = HandDenoiser(DenoiserConfig(text_dim=16, text_tokens=12, latent_dim=32, num_heads=2))
+    with pytest.raises(ValueError, match="no timing head"):
+        plain.timing_logits(plain.encode_text(ENCODER, TEXTS))
+
+
+def _batch() -> FeatureBatch:
+    hands = torch.cat([_moving_once(10, step) for step in (1, 5, 8)])
+    return FeatureBatch(
+        body=torch.zeros(3, 10, 22, 9),
+        hands_global=hands.clone(),
+        hands_local=hands,
+        padding=torch.zeros(3, 10, dtype=torch.bool),
+        text_index=torch.arange(3),
+    )
+
+
+def test_the_timing_loss_is_the_heads_cross_entropy_to_the_true_bins_of_kept_texts():
+    denoiser = _denoiser()
+    batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
+    assert true_timing(denoiser, batch).tolist() == [[1, 5], [5, 5], [8, 5]]
+    with torch.no_grad():  # a head that says bin 5 with logit 2, every other bin 0
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.zero_()
+        denoiser.timing_head.bias[5] = 2.0
+    normaliser = math.log(9 + math.exp(2.0))
+    hit, miss = normaliser - 2.0, normaliser
+    drop = torch.tensor([False, True, False])  # the second text is dropped and does not count
+    expected = (miss + hit + miss + hit) / 4  # rows 0 and 2: left missed, right hit
+    loss = timing_cross_entropy(denoiser, batch, text, drop)
+    assert loss.item() == pytest.approx(expected, rel=1e-6)
+    assert timing_cross_entropy(denoiser, batch, text, torch.ones(3, dtype=torch.bool)) == 0
+
+
+def test_stage1_loss_adds_the_weighted_timing_loss_and_tells_the_denoiser_the_true_bins():
+    text_denoiser = _denoiser().train()
+    body_denoiser = HandDenoiser(
+        DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
+    )
+    told = []
+    text_denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    diffusion = MotionDiffusion(DiffusionConfig())
+    batch, text = _batch(), text_denoiser.encode_text(ENCODER, TEXTS)
+    draw = NoiseDraw.draw(batch, diffusion, 0.0, torch.Generator().manual_seed(0))
+    losses = Stage1Objective(body_denoiser, text_denoiser, diffusion, timing_loss=0.5)(
+        batch, text, draw
+    )
+    assert told[0].tolist() == [[1, 5], [5, 5], [8, 5]]
+    torch.testing.assert_close(
+        losses["loss"], losses["loss_body"] + losses["loss_text"] + 0.5 * losses["loss_timing"]
+    )
+    assert losses["loss_timing"] > 0
+    with pytest.raises(ValueError, match="timing_loss needs a text denoiser with timing_bins"):
+        Stage1Objective(body_denoiser, body_denoiser, diffusion, timing_loss=0.5)
+
+
+def test_sampling_draws_each_hands_bin_from_the_head_once_and_holds_it():
+    denoiser = _denoiser().eval()
+    with torch.no_grad():  # a head sure of bin 3 for either hand
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.zero_()
+        denoiser.timing_head.bias[3] = 50.0
+    told = []
+    denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    diffusion = MotionDiffusion(DiffusionConfig())
+    sample_branches(
+        diffusion, (3, 8, 30, 9), text_denoiser=denoiser, text=text, sampler="ddim", num_steps=4,
+        guidance=2.0, generator=torch.Generator().manual_seed(0),
+    )  # fmt: skip
+    assert len(told) == 4
+    for timing in told:  # the guided pair: the text and the null prediction told the same bins
+        assert timing.tolist() == [[3, 3]] * 6
+
+
+def test_a_uniform_head_draws_every_bin_and_the_same_seed_the_same_bins():
+    denoiser = _denoiser().eval()
+    with torch.no_grad():
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.zero_()
+    text = denoiser.encode_text(ENCODER, TEXTS * 100)
+    first = denoiser.sample_timing(text, torch.Generator().manual_seed(4))
+    again = denoiser.sample_timing(text, torch.Generator().manual_seed(4))
+    assert torch.equal(first, again)
+    counts = torch.bincount(first.flatten(), minlength=10)
+    assert counts.min() > 30  # 600 draws over 10 equally likely bins: about 60 each
+
+
+def test_the_timing_loss_weight_and_bins_go_together(tmp_path):
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("model:\n  text_denoiser: {text_dim: 16}\nstage1: {timing_loss: 1.0}\n")
+    with pytest.raises(ConfigError, match="stage1.timing_loss trains the timing head"):
+        load_train_config(recipe)
