@@ -20,11 +20,14 @@ is added to all of that hand's tokens, so that the frame tokens start from what 
 their hand instead of each having to find it among the words.
 With ``timing_bins`` as well, each hand is told when it moves: the window is cut into that many
 equal spans of time, and the span holding the centroid of the hand's motion energy
-(``activity_bins``) is embedded and added to the hand's code. In training the bin is the ground
-truth's; a timing head on the hand's code learns its distribution given the text, and sampling
-draws each hand's bin from it once and holds it over the steps. A text fixes what a hand does, not
-when it starts, and a denoiser that must find the timing in the noise makes, for every seed, the
-average over all timings (a held hand); told the timing, it makes one motion at that time.
+(``activity_bins``) gives the hand a centre time; each of the hand's tokens gets a learned
+projection of the sinusoidal features of its own time minus that centre, so that every token
+reads how far it is from when its hand moves. In training the bin is the ground truth's; a
+timing head on the hand's code learns its distribution given the text, and sampling draws each
+hand's bin from it once and holds it over the steps. A text fixes what a hand does, not when it
+starts, and a denoiser that must find the timing in the noise makes, for every seed, the average
+over all timings (a held hand); told the timing, it can make one motion at that time. (Told as
+one vector added to all of the hand's tokens, the same for every frame, the timing was ignored.)
 Both predict the clean hands. Which conditions a denoiser takes is its configuration
 (``body_joints``, ``text_dim``), not a model-type flag.
 """
@@ -44,6 +47,7 @@ from both2hands.models.layers import (
     TimestepEmbedding,
     check_sizes,
     decoder_inference,
+    sinusoidal_embedding,
 )
 from both2hands.text.base import token_padding_mask
 
@@ -193,10 +197,11 @@ class HandDenoiser(nn.Module):
             joints_per_hand = config.hand_joints // 2
             self.summary_head = nn.Linear(config.latent_dim, joints_per_hand * config.feature_dim)
         if config.timing_bins:
-            # Row ``timing_bins`` is "timing unknown": what a caller that tells none gets, and
-            # what training gives with the text's dropout probability.
-            self.timing_embedding = nn.Embedding(config.timing_bins + 1, config.latent_dim)
-            nn.init.normal_(self.timing_embedding.weight, std=0.5)
+            # Bin ``timing_bins`` is "timing unknown": what a caller that tells none gets, and
+            # what training gives with the text's dropout probability; its tokens all get
+            # ``unknown_timing``.
+            self.timing_projection = nn.Linear(config.latent_dim, config.latent_dim)
+            self.unknown_timing = nn.Parameter(torch.randn(config.latent_dim) * 0.5)
             self.timing_head = nn.Linear(config.latent_dim, config.timing_bins)
         if config.text_tokens:
             layer = nn.TransformerDecoderLayer(*sizes, activation="gelu", batch_first=True)
@@ -308,9 +313,10 @@ class HandDenoiser(nn.Module):
         hand_codes = None
         if self.config.hand_text_layers:
             hand_codes = self._hand_codes(memory, memory_mask)
+        timing_codes = None
         if self.config.timing_bins:
-            hand_codes = hand_codes + self._timing_codes(timing, batch, hand_codes.device)
-        sequence = self._sequence(prefix, tokens, hand_codes)
+            timing_codes = self._timing_codes(timing, tokens.shape[1], padding_mask, batch)
+        sequence = self._sequence(prefix, tokens, hand_codes, timing_codes)
         if mask is not None:
             mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
         if memory is not None:
@@ -381,10 +387,17 @@ class HandDenoiser(nn.Module):
         return drawn.reshape(text.shape[0], 2)
 
     def _timing_codes(
-        self, timing: torch.Tensor | None, batch: int, device: torch.device
+        self,
+        timing: torch.Tensor | None,
+        patches: int,
+        padding_mask: torch.Tensor | None,
+        batch: int,
     ) -> torch.Tensor:
-        """Return the embedded activity bins ``(batch, 2, latent)`` of ``timing`` (None: unknown)."""
+        """Return what each token is told of its hand's timing ``(batch, patches, 2, latent)``:
+        the projected sinusoidal features of the token's patch index minus the hand's centre
+        (the middle of its bin, in patches of the real frames), or ``unknown_timing``."""
         unknown = self.config.timing_bins
+        device = self.unknown_timing.device
         if timing is None:
             timing = torch.full((batch, 2), unknown, dtype=torch.long, device=device)
         elif timing.shape != (batch, 2):
@@ -394,7 +407,18 @@ class HandDenoiser(nn.Module):
         elif self.training and self.config.condition_dropout > 0:
             dropped = torch.rand(batch, 2, device=device) < self.config.condition_dropout
             timing = timing.masked_fill(dropped, unknown)
-        return self.timing_embedding(timing.long().clamp(0, unknown))
+        timing = timing.long().clamp(0, unknown)
+        frames = torch.full((batch,), patches * self.config.frames_per_token, device=device)
+        if padding_mask is not None:
+            frames = (~padding_mask).sum(1).clamp_min(1)
+        centre = (timing + 0.5) / unknown * frames[:, None] / self.config.frames_per_token
+        # Patch i holds frames from i * p; its middle is i + (p - 1) / (2p) patches in.
+        middle = torch.arange(patches, device=device) + 0.5 - 0.5 / self.config.frames_per_token
+        offsets = middle[None, :, None] - centre[:, None, :]  # (batch, patches, 2)
+        features = sinusoidal_embedding(offsets, self.config.latent_dim)
+        told = self.timing_projection(features)
+        known = (timing < unknown)[:, None, :, None]
+        return torch.where(known, told, self.unknown_timing.to(told.dtype))
 
     def _hand_codes(self, memory: torch.Tensor, memory_mask: torch.Tensor) -> torch.Tensor:
         """Return the per-hand reader's codes ``(batch, 2, latent)`` (left, right)."""
@@ -469,16 +493,24 @@ class HandDenoiser(nn.Module):
         return tokens, mask
 
     def _sequence(
-        self, prefix: torch.Tensor, tokens: torch.Tensor, hand_codes: torch.Tensor | None = None
+        self,
+        prefix: torch.Tensor,
+        tokens: torch.Tensor,
+        hand_codes: torch.Tensor | None = None,
+        timing_codes: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Return the embedded sequence ``(batch, 1 + patches * hands, latent)``: the prefix, then
         each patch's tokens (left before right), with the patch's position (the prefix is 0) and,
-        from the per-hand reader, their hand's code ``hand_codes`` ``(batch, 2, latent)``."""
+        from the per-hand reader, their hand's code ``hand_codes`` ``(batch, 2, latent)``, and
+        what each token is told of its hand's timing, ``timing_codes``
+        ``(batch, patches, 2, latent)``."""
         embedded = self.input_embedding(tokens)
         if self.config.hand_tokens:
             embedded = embedded + self.hand_embedding.to(embedded.dtype)
         if hand_codes is not None:
             embedded = embedded + hand_codes[:, None].to(embedded.dtype)
+        if timing_codes is not None:
+            embedded = embedded + timing_codes.to(embedded.dtype)
         table = self.positional_encoding.rows(1 + embedded.shape[1], embedded.dtype)
         embedded = embedded + table[1:, None]
         return torch.cat(

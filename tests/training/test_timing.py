@@ -9,6 +9,7 @@ import torch
 from both2hands.diffusion import DiffusionConfig, MotionDiffusion
 from both2hands.models import DenoiserConfig, HandDenoiser
 from both2hands.models.denoiser import activity_bins
+from both2hands.models.layers import sinusoidal_embedding
 from both2hands.sampling import sample_branches
 from both2hands.text import TinyClipTextEncoder
 from both2hands.training.config import ConfigError, load_train_config
@@ -81,6 +82,28 @@ def test_the_told_timing_changes_the_prediction_and_none_is_the_unknown_bin():
     torch.testing.assert_close(denoiser(noisy, steps, text=text), unknown)
     with pytest.raises(ValueError, match=r"timing holds one bin per hand: pass shape \(3, 2\)"):
         denoiser(noisy, steps, text=text, timing=torch.zeros(3, dtype=torch.long))
+
+
+def test_each_token_is_told_its_offset_from_its_hands_centre_time():
+    # 20 frames in patches of 2, 10 bins: bin b centres on frame 2b + 1, half a frame after the
+    # middle of patch b (its frames 2b and 2b + 1), so one bin later is one patch later.
+    denoiser = _denoiser().eval()
+    codes = {b: denoiser._timing_codes(torch.tensor([[b, 9 - b]]), 10, None, 1) for b in (3, 4)}
+    assert codes[3].shape == (1, 10, 2, 32)
+    torch.testing.assert_close(codes[4][:, 1:, 0], codes[3][:, :-1, 0])  # left: one patch later
+    torch.testing.assert_close(codes[4][:, :-1, 1], codes[3][:, 1:, 1])  # right: one earlier
+    # Patch 3's middle, frame 6.5, lies a quarter patch before bin 3's centre, frame 7.
+    quarter = denoiser.timing_projection(sinusoidal_embedding(torch.tensor(-0.25), 32))
+    torch.testing.assert_close(codes[3][0, 3, 0], quarter)
+    assert (codes[3][0, 3, 0] - codes[3][0, 0, 0]).abs().max() > 1e-3
+    # With 12 real frames of 20, bin 4 centres on frame 5.4: patch 2.7 from the window's start.
+    padding = torch.zeros(1, 20, dtype=torch.bool)
+    padding[0, 12:] = True
+    short = denoiser._timing_codes(torch.tensor([[4, 10]]), 10, padding, 1)
+    expected = denoiser.timing_projection(sinusoidal_embedding(torch.tensor(0.25 - 2.7), 32))
+    torch.testing.assert_close(short[0, 0, 0], expected)
+    # Unknown (bin 10): every token of the hand gets the learned unknown vector.
+    torch.testing.assert_close(short[0, :, 1], denoiser.unknown_timing.expand(10, -1))
 
 
 def test_timing_needs_the_hand_reader_and_a_head_to_ask():
