@@ -96,6 +96,10 @@ class DenoiserConfig:
     """Spans of the window a hand's activity time is told in, with a timing head that predicts
     it from the hand's code (0: none). Needs ``hand_text_layers``; trained by
     ``stage1.timing_loss``."""
+    timing_temperature: float = 1.0
+    """How sampling draws each hand's activity bin from the timing head (with ``timing_bins``):
+    from its distribution with the logits divided by this temperature (1: as learned); 0 takes
+    the most likely bin, so one text always gets its typical timing."""
     output_smoothing: int = 0
     """Kernel (odd, frames) of a learned depthwise temporal convolution over the output, started as
     a binomial smoother, so that frames of neighbouring tokens agree (0: none, as the paper)."""
@@ -132,6 +136,10 @@ class DenoiserConfig:
             raise ValueError(
                 "timing_bins is told through the per-hand codes: it needs hand_text_layers > 0, "
                 f"got hand_text_layers={self.hand_text_layers}."
+            )
+        if not 0.0 <= self.timing_temperature <= 100.0:
+            raise ValueError(
+                f"timing_temperature must be in [0, 100], got {self.timing_temperature}."
             )
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
@@ -381,8 +389,13 @@ class HandDenoiser(nn.Module):
     def sample_timing(
         self, text: torch.Tensor, generator: torch.Generator | None = None
     ) -> torch.Tensor:
-        """Return activity bins ``(batch, 2)`` drawn from the timing head given ``text``."""
-        probabilities = self.timing_logits(text).float().softmax(-1)
+        """Return activity bins ``(batch, 2)`` drawn from the timing head given ``text`` at
+        ``timing_temperature`` (0: its most likely bins, and nothing is drawn from ``generator``)."""
+        logits = self.timing_logits(text).float()
+        temperature = self.config.timing_temperature
+        if temperature == 0:
+            return logits.argmax(-1)
+        probabilities = (logits / temperature).softmax(-1)
         drawn = torch.multinomial(probabilities.flatten(0, 1), 1, generator=generator)
         return drawn.reshape(text.shape[0], 2)
 

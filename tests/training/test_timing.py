@@ -25,7 +25,7 @@ ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
 
 
-def _denoiser(bins: int = 10) -> HandDenoiser:
+def _denoiser(bins: int = 10, temperature: float = 1.0) -> HandDenoiser:
     torch.manual_seed(0)
     config = DenoiserConfig(
         text_dim=16,
@@ -34,6 +34,7 @@ def _denoiser(bins: int = 10) -> HandDenoiser:
         frames_per_token=2,
         hand_text_layers=1,
         timing_bins=bins,
+        timing_temperature=temperature,
         latent_dim=32,
         num_layers=1,
         num_heads=2,
@@ -206,3 +207,23 @@ def test_the_timing_loss_weight_and_bins_go_together(tmp_path):
     recipe.write_text("model:\n  text_denoiser: {text_dim: 16}\nstage1: {timing_loss: 1.0}\n")
     with pytest.raises(ConfigError, match="stage1.timing_loss trains the timing head"):
         load_train_config(recipe)
+
+
+def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so():
+    logits = torch.tensor([0.0, 1.0, 3.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # bin 2 most likely
+    draws = {}
+    for temperature in (0.0, 0.2, 1.0):
+        denoiser = _denoiser(temperature=temperature).eval()
+        with torch.no_grad():
+            denoiser.timing_head.weight.zero_()
+            denoiser.timing_head.bias.copy_(logits)
+        text = denoiser.encode_text(ENCODER, TEXTS * 100)
+        draws[temperature] = denoiser.sample_timing(text, torch.Generator().manual_seed(0))
+    assert (draws[0.0] == 2).all()
+    # At 0.2 the odds of bin 3 against bin 2 are e^-5: almost every draw is bin 2. At 1, e^-1.
+    assert (draws[0.2] == 2).float().mean() > 0.97
+    share = (draws[1.0] == 2).float().mean().item()
+    expected = math.exp(3) / (7 + math.exp(1) + math.exp(3) + math.exp(2))
+    assert abs(share - expected) < 0.06  # 600 draws: a binomial standard error of 0.02
+    with pytest.raises(ValueError, match="timing_temperature must be in"):
+        DenoiserConfig(timing_temperature=-1.0)
