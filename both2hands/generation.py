@@ -190,6 +190,7 @@ def sample_normalized_branches(
     padding: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
     noise: dict[str, torch.Tensor] | None = None,
+    timing_temperature: float | None = None,
 ) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
     """Sample the branches of a batch of windows already in the networks' frame and normalised:
     return ``(X_B, x_T, X_T)``, the body branch, the text branch's local hands and those
@@ -207,6 +208,7 @@ def sample_normalized_branches(
         body_denoiser: run the body branch.
         settings: sampler, steps, precision, progress (``guidance`` is the explicit argument).
         clamp: x0 clamp in normalised space (the model's ``clamp``).
+        timing_temperature: the timing head's draw (None: the text denoiser's own setting).
     """
     samples = sample_branches(
         diffusion,
@@ -224,6 +226,7 @@ def sample_normalized_branches(
         show_progress=settings.show_progress,
         precision=settings.precision,
         noise=noise,
+        timing_temperature=timing_temperature,
     )
     projected = None
     if samples.hands_local is not None:

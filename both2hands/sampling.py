@@ -75,6 +75,7 @@ def sample_branches(
     show_progress: bool = False,
     precision: str = "float32",
     noise: dict[str, torch.Tensor] | None = None,
+    timing_temperature: float | None = None,
 ) -> BranchSamples:
     """Return the clean samples of the body and/or text branch, stepped in one shared loop.
 
@@ -96,7 +97,8 @@ def sample_branches(
             branch's first.
         show_progress: a tqdm bar over the steps.
         A text denoiser with ``timing_bins`` is told each hand's activity bin, drawn once from its
-        timing head (from ``generator``, after the initial noise) and held over the steps.
+        timing head (from ``generator``, after the initial noise) and held over the steps, at
+        ``timing_temperature`` (None: the denoiser's ``timing_temperature``).
         precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
             matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
             with bfloat16 instructions and on GPUs; results differ slightly from float32.
@@ -126,7 +128,7 @@ def sample_branches(
         for name in branches
     }
     if text_denoiser is not None and text_denoiser.config.timing_bins:
-        timing = text_denoiser.sample_timing(text, generator)
+        timing = text_denoiser.sample_timing(text, generator, timing_temperature)
     timesteps = next(iter(samplers.values())).timesteps
     for timestep in tqdm(
         timesteps, desc=f"{sampler} sampling", disable=not show_progress, leave=False

@@ -387,12 +387,17 @@ class HandDenoiser(nn.Module):
 
     @torch.no_grad()
     def sample_timing(
-        self, text: torch.Tensor, generator: torch.Generator | None = None
+        self,
+        text: torch.Tensor,
+        generator: torch.Generator | None = None,
+        temperature: float | None = None,
     ) -> torch.Tensor:
         """Return activity bins ``(batch, 2)`` drawn from the timing head given ``text`` at
-        ``timing_temperature`` (0: its most likely bins, and nothing is drawn from ``generator``)."""
+        ``temperature`` (None: ``timing_temperature``; 0: its most likely bins, and nothing is
+        drawn from ``generator``)."""
         logits = self.timing_logits(text).float()
-        temperature = self.config.timing_temperature
+        if temperature is None:
+            temperature = self.config.timing_temperature
         if temperature == 0:
             return logits.argmax(-1)
         probabilities = (logits / temperature).softmax(-1)

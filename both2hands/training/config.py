@@ -211,6 +211,9 @@ class Stage2Config:
     ``guidance`` shows the blender the text-branch hands it will get at inference."""
     sampler: str = "dpm"
     """Sampler (``ddpm``, ``ddim``, ``dpm``) of ``inputs: sampled``, default steps."""
+    timing_temperature: float | None = None
+    """The text denoiser's timing draw when sampling those windows (``timing_bins``; None: the
+    model's ``timing_temperature``, what the blender gets at inference)."""
 
     def __post_init__(self) -> None:
         if self.steps < 0:
@@ -232,6 +235,11 @@ class Stage2Config:
             )
         if self.windows < 1:
             raise ValueError(f"stage2.windows must be positive, got {self.windows}.")
+        if self.timing_temperature is not None and not 0.0 <= self.timing_temperature <= 100.0:
+            raise ValueError(
+                f"stage2.timing_temperature must be in [0, 100] or null, got "
+                f"{self.timing_temperature}."
+            )
 
 
 @dataclass(frozen=True)
@@ -277,6 +285,11 @@ class TrainConfig:
                 "stage1.timing_loss trains the timing head of model.text_denoiser.timing_bins: set "
                 f"both (positive) or neither; got stage1.timing_loss={self.stage1.timing_loss} "
                 f"with timing_bins={bins}."
+            )
+        if self.stage2.timing_temperature is not None and not bins:
+            raise ValueError(
+                "stage2.timing_temperature sets the timing draw of model.text_denoiser.timing_bins, "
+                "which is 0."
             )
 
     @property

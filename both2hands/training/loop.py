@@ -265,6 +265,8 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
         key["guidance"] = stage2.guidance
     if not config.model.hand_projection:
         key["hand_projection"] = False
+    if stage2.timing_temperature is not None:
+        key["timing_temperature"] = stage2.timing_temperature
     accelerator = run.accelerator
     if accelerator.is_main_process and SampledBranchOutputs.load(path, key) is None:
         sampled = sample_branch_outputs(
@@ -281,6 +283,7 @@ def _stage2_inputs(run: _Run, show_progress: bool) -> SampledBranchOutputs:
             show_progress=show_progress,
             guidance=stage2.guidance,
             hand_projection=config.model.hand_projection,
+            timing_temperature=stage2.timing_temperature,
         )
         sampled.save(path, key)
     accelerator.wait_for_everyone()

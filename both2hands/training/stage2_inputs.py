@@ -88,6 +88,7 @@ def sample_branch_outputs(
     show_progress: bool = False,
     guidance: float = 1.0,
     hand_projection: bool = True,
+    timing_temperature: float | None = None,
 ) -> SampledBranchOutputs:
     """Return both frozen branches' samples on ``count`` distinct training windows.
 
@@ -97,6 +98,7 @@ def sample_branch_outputs(
         count: how many windows (all of them if the bank has fewer).
         sampler, num_steps, guidance: the inference sampler (as ``sample_branches``).
         hand_projection: keep the text branch's hands projected (``X_T``) or local (``x_T``).
+        timing_temperature: the text denoiser's timing draw (None: its own setting).
         seed: seeds which windows, which of their texts, and the sampling noise.
     """
     body_denoiser, text_denoiser = denoisers
@@ -124,6 +126,7 @@ def sample_branch_outputs(
             guidance=guidance,
             padding=batch.padding,
             generator=generator,
+            timing_temperature=timing_temperature,
         )
         hands_text = projected if hand_projection else hands_local
         parts["text_index"].append(batch.text_index.cpu())

@@ -227,3 +227,31 @@ def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so():
     assert abs(share - expected) < 0.06  # 600 draws: a binomial standard error of 0.02
     with pytest.raises(ValueError, match="timing_temperature must be in"):
         DenoiserConfig(timing_temperature=-1.0)
+
+
+def test_a_call_can_override_the_denoisers_timing_temperature():
+    denoiser = _denoiser().eval()  # its own temperature: 1, a draw
+    with torch.no_grad():
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.copy_(torch.tensor([0.0, 0, 0, 0, 0, 0, 0, 1.0, 0, 0]))
+    told = []
+    denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    text = denoiser.encode_text(ENCODER, TEXTS * 10)
+    diffusion = MotionDiffusion(DiffusionConfig())
+    settings = {"sampler": "ddim", "num_steps": 2, "generator": torch.Generator().manual_seed(0)}
+    sample_branches(
+        diffusion, (30, 8, 30, 9), text_denoiser=denoiser, text=text, timing_temperature=0.0,
+        **settings,
+    )  # fmt: skip
+    assert (told[-1] == 7).all()  # the most likely bin for every hand
+    sample_branches(diffusion, (30, 8, 30, 9), text_denoiser=denoiser, text=text, **settings)
+    assert (told[-1] != 7).any()  # its own draw: bin 7 with probability e / (9 + e), 0.23
+
+
+def test_the_stage2_timing_temperature_needs_timing_bins(tmp_path):
+    recipe = tmp_path / "recipe.yaml"
+    recipe.write_text("stage2: {inputs: sampled, timing_temperature: 1.0}\n")
+    with pytest.raises(ConfigError, match="stage2.timing_temperature sets the timing draw"):
+        load_train_config(recipe)
