@@ -96,9 +96,10 @@ def sample_branches(
             normal draws), drawn by the caller; None: drawn here from ``generator``, the body
             branch's first.
         show_progress: a tqdm bar over the steps.
-        A text denoiser with ``timing_bins`` is told each hand's activity bin, drawn once from its
-        timing head (from ``generator``, after the initial noise) and held over the steps, at
-        ``timing_temperature`` (None: the denoiser's ``timing_temperature``).
+        timing_temperature: a text denoiser with ``timing_bins`` is told each hand's activity
+            bin, drawn once from its timing head (from ``generator``, after the initial noise)
+            at this temperature and held over the steps (None: the denoiser's own
+            ``timing_temperature``).
         precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
             matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
             with bfloat16 instructions and on GPUs; results differ slightly from float32.
