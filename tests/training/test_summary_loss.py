@@ -15,24 +15,6 @@ ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
 
 
-def _denoiser() -> HandDenoiser:
-    torch.manual_seed(0)
-    config = DenoiserConfig(
-        text_dim=16,
-        text_tokens=12,
-        hand_tokens=True,
-        frames_per_token=2,
-        hand_text_layers=1,
-        summary_head=True,
-        latent_dim=32,
-        num_layers=1,
-        num_heads=2,
-        ff_dim=64,
-        dropout=0.0,
-    )
-    return HandDenoiser(config)
-
-
 def _batch(frames: int = 6) -> FeatureBatch:
     hands = torch.randn(3, frames, 30, 9)
     padding = torch.zeros(3, frames, dtype=torch.bool)
@@ -46,8 +28,8 @@ def _batch(frames: int = 6) -> FeatureBatch:
     )
 
 
-def test_summary_loss_is_the_l1_to_each_windows_mean_hands_over_real_frames():
-    denoiser = _denoiser()
+def test_summary_loss_is_the_l1_to_each_windows_mean_hands_over_real_frames(reader_denoiser):
+    denoiser = reader_denoiser(summary_head=True)
     with torch.no_grad():  # a constant prediction: the head's bias
         denoiser.summary_head.weight.zero_()
         denoiser.summary_head.bias.copy_(torch.linspace(-1, 1, 15 * 9))
@@ -64,8 +46,8 @@ def test_summary_loss_is_the_l1_to_each_windows_mean_hands_over_real_frames():
     assert summary_l1(denoiser, batch, text, torch.ones(3, dtype=torch.bool)) == 0
 
 
-def test_summary_loss_trains_the_hand_reader_and_reads_each_hand_from_its_code():
-    denoiser = _denoiser().train()
+def test_summary_loss_trains_the_hand_reader_and_reads_each_hand_from_its_code(reader_denoiser):
+    denoiser = reader_denoiser(summary_head=True).train()
     batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
     summary_l1(denoiser, batch, text, torch.zeros(3, dtype=torch.bool)).backward()
     assert all(
@@ -90,8 +72,8 @@ def test_summary_loss_needs_the_hand_reader():
         plain.summarize(plain.encode_text(ENCODER, TEXTS))
 
 
-def test_stage1_loss_adds_the_weighted_summary_loss():
-    text_denoiser = _denoiser().train()
+def test_stage1_loss_adds_the_weighted_summary_loss(reader_denoiser):
+    text_denoiser = reader_denoiser(summary_head=True).train()
     body_denoiser = HandDenoiser(
         DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
     )
@@ -113,8 +95,8 @@ def test_stage1_loss_adds_the_weighted_summary_loss():
 
 
 @pytest.mark.parametrize("norm", ["l1", "l2"])
-def test_stage1_reconstruction_norm_is_the_mean_absolute_or_squared_error(norm):
-    text_denoiser = _denoiser().eval()
+def test_stage1_reconstruction_norm_is_the_mean_absolute_or_squared_error(reader_denoiser, norm):
+    text_denoiser = reader_denoiser(summary_head=True).eval()
     body_denoiser = HandDenoiser(
         DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
     ).eval()

@@ -25,25 +25,6 @@ ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist with the left hand", "wave with the right hand", "clap"]
 
 
-def _denoiser(bins: int = 10, temperature: float = 1.0) -> HandDenoiser:
-    torch.manual_seed(0)
-    config = DenoiserConfig(
-        text_dim=16,
-        text_tokens=12,
-        hand_tokens=True,
-        frames_per_token=2,
-        hand_text_layers=1,
-        timing_bins=bins,
-        timing_temperature=temperature,
-        latent_dim=32,
-        num_layers=1,
-        num_heads=2,
-        ff_dim=64,
-        dropout=0.0,
-    )
-    return HandDenoiser(config)
-
-
 def _moving_once(frames: int, left_step: int) -> torch.Tensor:
     """Hands ``(1, frames, 30, 9)``: the left hand changes once, between frames ``left_step``
     and ``left_step + 1``; the right hand holds still."""
@@ -72,8 +53,8 @@ def test_activity_bins_read_only_the_real_frames_of_a_padded_window():
     assert activity_bins(hands, 10, padding).tolist() == [[2, 5]]  # 4.5 / 20 = 0.225
 
 
-def test_the_told_timing_changes_the_prediction_and_none_is_the_unknown_bin():
-    denoiser = _denoiser().eval()
+def test_the_told_timing_changes_the_prediction_and_none_is_the_unknown_bin(reader_denoiser):
+    denoiser = reader_denoiser(timing_bins=10).eval()
     noisy, steps = torch.randn(3, 8, 30, 9), torch.tensor([500, 500, 500])
     text = denoiser.encode_text(ENCODER, TEXTS)
     early = denoiser(noisy, steps, text=text, timing=torch.zeros(3, 2, dtype=torch.long))
@@ -85,10 +66,10 @@ def test_the_told_timing_changes_the_prediction_and_none_is_the_unknown_bin():
         denoiser(noisy, steps, text=text, timing=torch.zeros(3, dtype=torch.long))
 
 
-def test_each_token_is_told_its_offset_from_its_hands_centre_time():
+def test_each_token_is_told_its_offset_from_its_hands_centre_time(reader_denoiser):
     # 20 frames in patches of 2, 10 bins: bin b centres on frame 2b + 1, half a frame after the
     # middle of patch b (its frames 2b and 2b + 1), so one bin later is one patch later.
-    denoiser = _denoiser().eval()
+    denoiser = reader_denoiser(timing_bins=10).eval()
     codes = {b: denoiser._timing_codes(torch.tensor([[b, 9 - b]]), 10, None, 1) for b in (3, 4)}
     assert codes[3].shape == (1, 10, 2, 32)
     torch.testing.assert_close(codes[4][:, 1:, 0], codes[3][:, :-1, 0])  # left: one patch later
@@ -127,8 +108,8 @@ def _batch() -> FeatureBatch:
     )
 
 
-def test_the_timing_loss_is_the_heads_cross_entropy_to_the_true_bins_of_kept_texts():
-    denoiser = _denoiser()
+def test_the_timing_loss_is_the_heads_cross_entropy_to_the_true_bins_of_kept_texts(reader_denoiser):
+    denoiser = reader_denoiser(timing_bins=10)
     batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
     assert true_timing(denoiser, batch).tolist() == [[1, 5], [5, 5], [8, 5]]
     with torch.no_grad():  # a head that says bin 5 with logit 2, every other bin 0
@@ -144,8 +125,10 @@ def test_the_timing_loss_is_the_heads_cross_entropy_to_the_true_bins_of_kept_tex
     assert timing_cross_entropy(denoiser, batch, text, torch.ones(3, dtype=torch.bool)) == 0
 
 
-def test_stage1_loss_adds_the_weighted_timing_loss_and_tells_the_denoiser_the_true_bins():
-    text_denoiser = _denoiser().train()
+def test_stage1_loss_adds_the_weighted_timing_loss_and_tells_the_denoiser_the_true_bins(
+    reader_denoiser,
+):
+    text_denoiser = reader_denoiser(timing_bins=10).train()
     body_denoiser = HandDenoiser(
         DenoiserConfig(body_joints=22, latent_dim=32, num_layers=1, num_heads=2, ff_dim=64)
     )
@@ -168,8 +151,8 @@ def test_stage1_loss_adds_the_weighted_timing_loss_and_tells_the_denoiser_the_tr
         Stage1Objective(body_denoiser, body_denoiser, diffusion, timing_loss=0.5)
 
 
-def test_sampling_draws_each_hands_bin_from_the_head_once_and_holds_it():
-    denoiser = _denoiser().eval()
+def test_sampling_draws_each_hands_bin_from_the_head_once_and_holds_it(reader_denoiser):
+    denoiser = reader_denoiser(timing_bins=10).eval()
     with torch.no_grad():  # a head sure of bin 3 for either hand
         denoiser.timing_head.weight.zero_()
         denoiser.timing_head.bias.zero_()
@@ -189,8 +172,8 @@ def test_sampling_draws_each_hands_bin_from_the_head_once_and_holds_it():
         assert timing.tolist() == [[3, 3]] * 6
 
 
-def test_a_uniform_head_draws_every_bin_and_the_same_seed_the_same_bins():
-    denoiser = _denoiser().eval()
+def test_a_uniform_head_draws_every_bin_and_the_same_seed_the_same_bins(reader_denoiser):
+    denoiser = reader_denoiser(timing_bins=10).eval()
     with torch.no_grad():
         denoiser.timing_head.weight.zero_()
         denoiser.timing_head.bias.zero_()
@@ -209,11 +192,11 @@ def test_the_timing_loss_weight_and_bins_go_together(tmp_path):
         load_train_config(recipe)
 
 
-def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so():
+def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so(reader_denoiser):
     logits = torch.tensor([0.0, 1.0, 3.0, 2.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])  # bin 2 most likely
     draws = {}
     for temperature in (0.0, 0.2, 1.0):
-        denoiser = _denoiser(temperature=temperature).eval()
+        denoiser = reader_denoiser(timing_bins=10, timing_temperature=temperature).eval()
         with torch.no_grad():
             denoiser.timing_head.weight.zero_()
             denoiser.timing_head.bias.copy_(logits)
@@ -229,8 +212,8 @@ def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so():
         DenoiserConfig(timing_temperature=-1.0)
 
 
-def test_a_call_can_override_the_denoisers_timing_temperature():
-    denoiser = _denoiser().eval()  # its own temperature: 1, a draw
+def test_a_call_can_override_the_denoisers_timing_temperature(reader_denoiser):
+    denoiser = reader_denoiser(timing_bins=10).eval()  # its own temperature: 1, a draw
     with torch.no_grad():
         denoiser.timing_head.weight.zero_()
         denoiser.timing_head.bias.copy_(torch.tensor([0.0, 0, 0, 0, 0, 0, 0, 1.0, 0, 0]))
