@@ -217,3 +217,83 @@ def test_train_evaluator_saves_a_loadable_evaluator_and_its_scores(
     lines = capsys.readouterr().out.splitlines()
     assert lines[-1] == f"installed the evaluator in {out}"
     assert any(line.strip().startswith(f"test: top-1 {test['top1']:.3f}") for line in lines)
+
+
+def _gate_file(path: Path, answers: list[tuple[bool, str, list[str]]]) -> Path:
+    """Write a gate JSON of four requests: ``answers[i]`` is (met, shape, sequence) of request i."""
+    wanted = [
+        (["fist"], "fist"),
+        (["spread", "ok"], "ok"),
+        (["tap_index"], None),
+        (["v_sign"], None),
+    ]
+    details = [
+        {
+            "clip": i,
+            "hand": "left",
+            "program": "hold",
+            "wanted": sequence,
+            "target": target,
+            "rows": {"generated": {"met": met, "shape": shape, "sequence": made}},
+        }
+        for i, ((sequence, target), (met, shape, made)) in enumerate(
+            zip(wanted, answers, strict=True)
+        )
+    ]
+    path.write_text(json.dumps({"splits": {"val": {"details": details}}}))
+    return path
+
+
+def test_compare_gates_pairs_the_requests_and_gives_the_hand_computed_interval(
+    load_script, capsys, tmp_path
+) -> None:
+    baseline = _gate_file(
+        tmp_path / "a.json",
+        [
+            (False, "fist", ["fist"]),
+            (False, "flat_palm", []),
+            (False, "x", []),
+            (True, "x", ["v_sign"]),
+        ],
+    )
+    candidate = _gate_file(
+        tmp_path / "b.json",
+        [
+            (True, "fist", ["fist"]),
+            (True, "ok", ["spread", "ok"]),
+            (False, "x", []),
+            (True, "x", []),
+        ],
+    )
+    out = tmp_path / "cmp.json"
+    load_script("compare_gates").main([str(baseline), str(candidate), "--out", str(out)])
+    lines = capsys.readouterr().out.splitlines()
+    figures = json.loads(out.read_text())["val"]
+    # gate: differences 1, 1, 0, 0: mean 0.5, sample sd sqrt(1/3), 1.96 sd / sqrt(4)
+    assert figures["gate"]["n"] == 4 and figures["gate"]["difference"] == pytest.approx(0.5)
+    assert figures["gate"]["interval"] == pytest.approx(1.959964 * math.sqrt(1 / 3) / 2)
+    # shape only: the two requests with a target; both shapes made by the candidate, one before
+    assert figures["shape_only"]["n"] == 2
+    assert figures["shape_only"]["baseline"] == 0.5 and figures["shape_only"]["candidate"] == 1.0
+    assert figures["shape_only"]["interval"] == pytest.approx(
+        1.959964 * math.sqrt(0.5) / math.sqrt(2)
+    )
+    # sequence: made 1, 0, 0, 1 against 1, 1, 0, 0: differences 0, 1, 0, -1
+    assert figures["sequence"]["difference"] == pytest.approx(0.0)
+    assert figures["sequence"]["interval"] == pytest.approx(1.959964 * math.sqrt(2 / 3) / 2)
+    assert "val gate: n=4 0.250 -> 0.750, paired +0.500 ± 0.566 (within noise)" in lines
+    assert "val sequence: n=4 0.500 -> 0.500, paired +0.000 ± 0.800 (within noise)" in lines
+
+
+def test_compare_gates_refuses_files_of_different_requests(load_script, tmp_path) -> None:
+    answers = [(True, "fist", ["fist"])] * 4
+    baseline = _gate_file(tmp_path / "a.json", answers)
+    other = json.loads(baseline.read_text())
+    other["splits"]["val"]["details"][0]["clip"] = 99
+    candidate = tmp_path / "b.json"
+    candidate.write_text(json.dumps(other))
+    with pytest.raises(SystemExit, match="split 'val': the two files' requests differ"):
+        load_script("compare_gates").main([str(baseline), str(candidate)])
+    (tmp_path / "bad.json").write_text("{}")
+    with pytest.raises(SystemExit, match=r"bad\.json: not a gate JSON"):
+        load_script("compare_gates").main([str(baseline), str(tmp_path / "bad.json")])

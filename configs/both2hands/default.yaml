@@ -14,12 +14,16 @@
 # half of what the text said, and the text denoiser learned to hold a pose).
 # The exported model carries joint limits (model.joint_limits): the training data's largest angle
 # of each hand joint plus a margin, applied to every generated hand.
+# Each hand is told when it moves (timing_bins): the text denoiser reads the tenth of the window
+# that holds the centroid of the hand's motion energy, and a timing head learns that tenth given
+# the text (stage1.timing_loss). The exported model takes each hand's most likely tenth
+# (timing_temperature: 0); stage two trains the blender on drawn tenths (stage2.timing_temperature).
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
 model:
   body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
@@ -45,12 +49,14 @@ stage1:
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
   velocity_loss: 1.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
   acceleration_loss: 1.0        # the same on second differences
+  timing_loss: 1.0              # the timing head's cross-entropy (model.text_denoiser.timing_bins)
 stage2:
   steps: 600
   inputs: sampled               # the blender trains on the frozen branches' DPM-Solver++ samples
   windows: 1024
   sampler: dpm
   guidance: 2.5                 # the model's guidance: the blender trains on what it gets at inference
+  timing_temperature: 1.0       # stage two's samples draw each hand's timing from the head
 blend_loss:
   mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
   w_body: 0.8

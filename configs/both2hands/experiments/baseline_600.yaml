@@ -2,7 +2,7 @@
 # stage 1 only, 600 steps, with a tiny body denoiser so that the text branch takes the time, and
 # uniform windows; measured with the text branch alone (check_gestures.py --body-branch none).
 # The other 600-step experiments start from this file.
-base: ../default.yaml
+base: default_without_timing.yaml
 model:
   body_denoiser: {latent_dim: 32, num_layers: 1, ff_dim: 64}
 data:

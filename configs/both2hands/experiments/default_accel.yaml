@@ -5,7 +5,7 @@
 # one that charges a fast transition, the acceleration term the one that charges jitter.
 # Trained and not shipped: on `val` its gate was within noise of the default's and its sequence
 # score lower; it, too, skipped transitions (docs/notes/experiments.md).
-base: ../default.yaml
+base: default_without_timing.yaml
 stage1:
   temporal_norm: l2
   acceleration_loss: 3.0        # velocity_loss stays the default's 1.0

@@ -1,11 +1,9 @@
-# The default recipe with each hand told when it moves (model.text_denoiser.timing_bins): the
-# text denoiser is given the tenth of the window that holds the centroid of the hand's motion
-# energy, and its timing head learns that tenth's distribution given the text (stage1.timing_loss);
-# sampling draws it from the head. A text fixes what a hand does, not when, and the default's text
-# branch made one motion per text, the average over timings (docs/notes/experiments.md).
+# The default recipe with each hand's timing drawn from the timing head at inference
+# (timing_temperature: 1) instead of its most likely tenth. Trained and read on val: the gate was
+# higher than the model without timing beyond noise, but "shape only" lower by more than two
+# standard errors; the most likely tenth (the default) was not (docs/notes/experiments.md, "Each
+# hand told when it moves"). Its denoisers and blender are the default's: only the export differs.
 base: ../default.yaml
 model:
-  text_denoiser: {timing_bins: 10}
-stage1:
-  timing_loss: 1.0
+  text_denoiser: {timing_temperature: 1.0}
 output_dir: runs/default_timing
