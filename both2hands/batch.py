@@ -224,6 +224,7 @@ def generate_dataset(
     body_branch: str | BodyBranch | None = "diffusion",
     precision: str = "float32",
     show_progress: bool = False,
+    timing_temperature: float | None = None,
 ) -> DatasetSummary:
     """Return the summary of generating hands for every body file of ``body`` into ``out_dir``.
 
@@ -243,8 +244,8 @@ def generate_dataset(
         num_samples: samples per file.
         output_format: ``"npz"`` or ``"bvh"``; None: the input's own (``npz``).
         files_per_batch: files whose windows are sampled together (memory grows with it).
-        up_axis, rig_map, sampler, num_steps, guidance, body_branch, precision: as for
-            ``load_motion`` and ``Both2HandsPipeline.__call__``.
+        up_axis, rig_map, sampler, num_steps, guidance, body_branch, precision,
+            timing_temperature: as for ``load_motion`` and ``Both2HandsPipeline.__call__``.
         show_progress: a progress bar over this process's files, with frames/s.
 
     Raises:
@@ -253,7 +254,7 @@ def generate_dataset(
     from accelerate import PartialState
     from accelerate.utils import gather_object
 
-    from both2hands.config import check_guidance, check_precision
+    from both2hands.config import check_guidance, check_precision, check_timing_temperature
 
     clock = time.perf_counter()
     if text is not None and not text.strip():
@@ -270,6 +271,8 @@ def generate_dataset(
     check_precision(precision)
     if guidance is not None:
         check_guidance(guidance)
+    if timing_temperature is not None:
+        check_timing_temperature(timing_temperature)
     root, paths = find_bodies(body)
     out_dir = Path(out_dir)
     _check_output_folder(body, root, paths, out_dir)
@@ -300,6 +303,8 @@ def generate_dataset(
         else str(getattr(body_branch, "name", body_branch)),
         "precision": precision,
     }
+    if timing_temperature is not None:  # only where set: folders started before still resume
+        settings["timing_temperature"] = timing_temperature
     _check_settings(out_dir, settings)
     if state.is_main_process:
         _start_output_folder(out_dir, settings)
@@ -318,6 +323,7 @@ def generate_dataset(
         guidance=guidance,
         body_branch=body_branch,
         precision=precision,
+        timing_temperature=timing_temperature,
     )
     local = _Tally()
     from tqdm.auto import tqdm

@@ -339,6 +339,9 @@ MAX_GUIDANCE = 100.0
 """The largest classifier-free guidance scale accepted: far past any useful one, and below the
 scales at which the guided prediction overflows."""
 
+MAX_TIMING_TEMPERATURE = 100.0
+"""The largest timing-head temperature accepted: far past the point where the draw is uniform."""
+
 
 def check_guidance(value: float, name: str = "guidance") -> None:
     """Raise ``ValueError`` unless a classifier-free guidance scale is a number in
@@ -347,6 +350,16 @@ def check_guidance(value: float, name: str = "guidance") -> None:
         raise ValueError(
             f"{name} must be a number above 0 and at most {MAX_GUIDANCE:g} (1: no guidance), "
             f"got {value}."
+        )
+
+
+def check_timing_temperature(value: float, name: str = "timing_temperature") -> None:
+    """Raise ``ValueError`` unless a timing-head temperature is a number in
+    [0, ``MAX_TIMING_TEMPERATURE``] (0: each hand's most likely bin; NaN and infinity are not)."""
+    if not 0.0 <= value <= MAX_TIMING_TEMPERATURE:
+        raise ValueError(
+            f"{name} must be a number in [0, {MAX_TIMING_TEMPERATURE:g}] (0: each hand's most "
+            f"likely timing, 1: drawn from the timing head), got {value}."
         )
 
 

@@ -28,6 +28,7 @@ import torch
 from torch import nn
 
 from both2hands.checkpoint import LoadedModel
+from both2hands.config import check_timing_temperature
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton, hand_pose_from_global
 from both2hands.geometry.frames import CanonicalFrame, window_frames
@@ -55,7 +56,8 @@ branch (``X_B``, the body denoiser's or a plug-in's) and the two blended (the mo
 class SamplingSettings:
     """How hands are sampled (the arguments of ``Both2HandsPipeline.__call__`` of that name).
 
-    ``guidance`` None means the model's ``config.guidance``.
+    ``guidance`` None means the model's ``config.guidance``; ``timing_temperature`` None the text
+    denoiser's own ``timing_temperature`` (a model with timing bins).
     """
 
     sampler: str = "dpm"
@@ -64,6 +66,11 @@ class SamplingSettings:
     blend_passes: int = 3
     precision: str = "float32"
     show_progress: bool = False
+    timing_temperature: float | None = None
+
+    def __post_init__(self) -> None:
+        if self.timing_temperature is not None:
+            check_timing_temperature(self.timing_temperature)
 
 
 @dataclass(frozen=True)
@@ -295,6 +302,7 @@ def _sample_batch(
             padding=padding,
             generator=generator,
             noise=noise,
+            timing_temperature=settings.timing_temperature,
         )
         hands_body, hands_local, projected = branches
     if first.branch_hands is not None:
@@ -342,7 +350,7 @@ def generate_hands(
         model: a loaded BOTH2Hands model folder.
         requests: the conditions, at the model's frame rate.
         num_samples: samples per request.
-        settings: the sampler, steps, guidance, blending passes and precision.
+        settings: the sampler, steps, guidance, blending passes, precision and timing draw.
         seed: seeds all noise; the same arguments give the same hands. With ``noise="request"``
             it may be a sequence, one seed per request.
         noise: ``"request"``: each request's own noise stream; ``"batch"``: one stream over the
@@ -352,6 +360,12 @@ def generate_hands(
     settings = settings or SamplingSettings()
     if num_samples < 1:
         raise ValueError(f"num_samples must be at least 1, got {num_samples}.")
+    if settings.timing_temperature is not None and not model.config.text_denoiser.timing_bins:
+        raise ValueError(
+            "timing_temperature (--timing-temperature) chooses each hand's timing in a model with "
+            "timing bins; this "
+            "model has none (its text_denoiser.timing_bins is 0)."
+        )
     window = model.config.window
     own: dict[int, list[_Window]] = {}
     for index, request in enumerate(requests):

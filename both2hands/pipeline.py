@@ -214,6 +214,7 @@ class Both2HandsPipeline:
         show_progress: bool = False,
         body_branch: str | BodyBranch | None = "diffusion",
         precision: str = "float32",
+        timing_temperature: float | None = None,
     ) -> GenerationResult | list[GenerationResult]:
         """Return generated hands for a text and/or a body (lists give a list of results).
 
@@ -239,6 +240,12 @@ class Both2HandsPipeline:
             precision: ``"float32"``, or ``"bfloat16"``: the denoisers under autocast, faster on
                 CPUs with bfloat16 instructions and on GPUs, with slightly different results
                 (measured in docs/results.md).
+            timing_temperature: for a model with timing bins (the shipped one), how each hand's
+                timing is chosen from the timing head: 0 its most likely tenth of the window
+                (one text, one timing), 1 drawn from the head's learned distribution (varied
+                timings across seeds), below or above 1 a sharper or flatter draw; None: the
+                model's own setting (the shipped model: 0). A model without timing bins refuses
+                it.
         """
         check_precision(precision)
         if isinstance(body_branch, str) and body_branch != "diffusion":
@@ -268,7 +275,7 @@ class Both2HandsPipeline:
                 f"Got {len(seeds)} seeds for {len(bodies)} conditions; pass one or equally many."
             )
         settings = SamplingSettings(
-            sampler, num_steps, guidance, blend_passes, precision, show_progress
+            sampler, num_steps, guidance, blend_passes, precision, show_progress, timing_temperature
         )
         motions = [self._body_motion(b, num_frames) for b in bodies]
         results = self._generate(

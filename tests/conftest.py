@@ -74,8 +74,10 @@ def write_tiny_model(
     seed: int = 0,
     frame: str = "world",
     joint_limits: tuple[float, ...] | None = None,
+    text_denoiser: dict | None = None,
 ) -> Path:
-    """Write a model folder of tiny random networks (tiny-clip text encoder) and return it."""
+    """Write a model folder of tiny random networks (tiny-clip text encoder) and return it;
+    ``text_denoiser`` sets further fields of the text denoiser's ``DenoiserConfig``."""
     import torch
 
     from both2hands.checkpoint import ModelConfig, save_model_folder
@@ -87,7 +89,7 @@ def write_tiny_model(
     tiny = dict(latent_dim=16, num_layers=1, num_heads=2, ff_dim=16)
     config = ModelConfig(
         body_denoiser=DenoiserConfig(body_joints=22, **tiny),
-        text_denoiser=DenoiserConfig(text_dim=16, **tiny),
+        text_denoiser=DenoiserConfig(text_dim=16, **tiny, **(text_denoiser or {})),
         blender=BlenderConfig(**tiny),
         text_encoder={"name": "tiny-clip"},
         window=window,

@@ -30,6 +30,9 @@ GENERATE = [
     (["--num-samples", "0"], "--num-samples"),
     (["--steps", "0"], "--steps"),
     (["--steps", "-5"], "--steps"),
+    (["--timing-temperature", "-1"], "--timing-temperature"),
+    (["--timing-temperature", "nan"], "--timing-temperature"),
+    (["--timing-temperature", "1e30"], "--timing-temperature"),
 ]
 
 
@@ -85,6 +88,7 @@ def test_a_valid_extreme_request_writes_finite_hands(tiny_model_folder, tmp_path
         (["--max-clips", "31"], "--max-clips"),  # fewer than R-precision's 32
         (["--num-steps", "0"], "--num-steps"),
         (["--guidance", "nan"], "--guidance"),
+        (["--timing-temperature", "inf"], "--timing-temperature"),
         (["--replications", "0"], "--replications"),
         (["--mm-replications", "-1"], "--mm-replications"),
         (["--seed", str(2**64)], "--seed"),
@@ -117,3 +121,12 @@ def test_quiet_generate_with_the_default_model_prints_one_line(tmp_path):
     assert done.stderr.splitlines() == [done.stderr.strip()], done.stderr
     assert done.stderr.startswith("both2hands generate: error: --text is")
     assert not out.exists()
+
+
+def test_generate_refuses_a_timing_temperature_for_a_model_without_timing_bins(
+    tiny_model_folder, tmp_path, capsys, assert_refused
+):
+    code = _generate(tiny_model_folder, tmp_path / "o.npz", "--text", "wave",
+                     "--timing-temperature", "1")  # fmt: skip
+    assert_refused(code, capsys.readouterr().err, "--timing-temperature", "timing_bins is 0")
+    assert list(tmp_path.iterdir()) == []

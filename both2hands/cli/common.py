@@ -45,6 +45,17 @@ def add_precision(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_timing_temperature(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--timing-temperature",
+        type=float,
+        default=None,
+        help="for a model with timing bins (the shipped one): 0 gives each hand its most likely "
+        "timing, 1 draws it from the model's timing head, so that seeds vary when the hands "
+        "move (default: the model's own setting, 0 for the shipped model)",
+    )
+
+
 def add_checkpoint(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint", type=Path, default=None, help="model folder (default: the shipped model)"

@@ -11,6 +11,7 @@ from both2hands.cli.common import (
     CommandError,
     add_checkpoint,
     add_precision,
+    add_timing_temperature,
     write_json,
 )
 
@@ -84,6 +85,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     )
     evaluate.add_argument("--replications", type=int, default=None, help="default 20")
     add_precision(evaluate)
+    add_timing_temperature(evaluate)
     evaluate.add_argument(
         "--mm-replications",
         type=int,
@@ -142,6 +144,7 @@ def _gate(args: argparse.Namespace) -> None:
         num_steps=args.num_steps,
         guidance=args.guidance,
         precision=args.precision,
+        timing_temperature=args.timing_temperature,
     )
     print(format_gate(report))
     if args.out is not None:
@@ -171,6 +174,7 @@ def _real(args: argparse.Namespace) -> None:
         num_steps=args.num_steps,
         guidance=args.guidance,
         precision=args.precision,
+        timing_temperature=args.timing_temperature,
     )
     print(format_real_report(report))
     if args.out is not None:
@@ -179,9 +183,15 @@ def _real(args: argparse.Namespace) -> None:
 
 def _check_numbers(args: argparse.Namespace) -> None:
     """Refuse numeric options out of range before any work."""
-    from both2hands.cli.limits import check_count, check_guidance_option, check_seed
+    from both2hands.cli.limits import (
+        check_count,
+        check_guidance_option,
+        check_seed,
+        check_timing_temperature_option,
+    )
 
     check_guidance_option(args.guidance)
+    check_timing_temperature_option(args.timing_temperature)
     check_seed(args.seed)
     check_count(args.max_clips, "--max-clips")
     check_count(args.num_steps, "--num-steps")
@@ -226,6 +236,7 @@ def run(args: argparse.Namespace) -> None:
         num_steps=args.num_steps,
         guidance=args.guidance,
         precision=args.precision,
+        timing_temperature=args.timing_temperature,
         wrong_text=not args.no_wrong_text,
         **{
             key: value

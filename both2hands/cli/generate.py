@@ -13,6 +13,7 @@ from both2hands.cli.common import (
     add_checkpoint,
     add_precision,
     add_smplh_model,
+    add_timing_temperature,
     check_smplh_model,
     resolve_device,
     smplh_mesh,
@@ -76,6 +77,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     generate.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
     generate.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     add_precision(generate)
+    add_timing_temperature(generate)
     generate.add_argument(
         "--frames",
         type=int,
@@ -150,10 +152,12 @@ def _check_numbers(args: argparse.Namespace) -> None:
         check_guidance_option,
         check_seed,
         check_text_option,
+        check_timing_temperature_option,
     )
 
     check_text_option(args.text)
     check_guidance_option(args.guidance)
+    check_timing_temperature_option(args.timing_temperature)
     check_seed(args.seed)
     check_count(args.steps, "--steps")
     check_count(args.frames, "--frames", high=MAX_FRAMES)
@@ -248,6 +252,7 @@ def run(args: argparse.Namespace) -> int | None:
             show_progress=not args.quiet,
             body_branch=body_branch,
             precision=args.precision,
+            timing_temperature=args.timing_temperature,
         )
     except TextTooLongError as error:
         raise CommandError(

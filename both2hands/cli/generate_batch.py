@@ -66,6 +66,7 @@ def _check_args(args: argparse.Namespace) -> None:
         check_guidance_option,
         check_seed,
         check_text_option,
+        check_timing_temperature_option,
     )
 
     single_file = ("--render", "--bvh", "--gltf", "--frames")
@@ -83,6 +84,7 @@ def _check_args(args: argparse.Namespace) -> None:
     if args.text is not None and not args.text.strip():
         raise CommandError("--text is empty; describe the hands, e.g. --text 'make a fist'.")
     check_guidance_option(args.guidance)
+    check_timing_temperature_option(args.timing_temperature)
     check_seed(args.seed)
     check_count(args.steps, "--steps")
     check_count(args.num_samples, "--num-samples", high=MAX_SAMPLES)
@@ -130,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
         body_branch=body_branch,
         precision=args.precision,
         show_progress=not args.quiet,
+        timing_temperature=args.timing_temperature,
     )
     if state.is_main_process:
         for line in summary.lines():

@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from both2hands.cli.common import CommandError
-from both2hands.config import MAX_GUIDANCE
+from both2hands.config import MAX_GUIDANCE, check_timing_temperature
 
 __all__ = [
     "MAX_FRAMES",
@@ -19,6 +19,7 @@ __all__ = [
     "check_guidance_option",
     "check_seed",
     "check_text_option",
+    "check_timing_temperature_option",
 ]
 
 MAX_SEED = 2**63 - 1
@@ -55,6 +56,18 @@ def check_guidance_option(value: float | None, flag: str = "--guidance") -> None
             f"{flag} must be a number above 0 and at most {MAX_GUIDANCE:g} (1: no guidance), "
             f"got {value}."
         )
+
+
+def check_timing_temperature_option(
+    value: float | None, flag: str = "--timing-temperature"
+) -> None:
+    """Raise ``CommandError`` unless a timing temperature (None: the model's) is a number in
+    [0, ``MAX_TIMING_TEMPERATURE``]."""
+    if value is not None:
+        try:
+            check_timing_temperature(value, flag)
+        except ValueError as error:
+            raise CommandError(str(error)) from None
 
 
 def check_text_option(value: str | None, flag: str = "--text") -> None:

@@ -572,6 +572,7 @@ def run_gate(
     guidance: float | None = None,
     precision: str = "float32",
     body_branch: str | None = "diffusion",
+    timing_temperature: float | None = None,
 ) -> GateReport:
     """Return the gate of ``pipe`` (a ``Both2HandsPipeline``) on the synthetic dataset ``data``.
 
@@ -581,7 +582,8 @@ def run_gate(
             wrong-text control needs another clip's text).
         novel_body: the body the novel prompts are generated on (default: the repository's
             ``examples/body.npz``, or the built-in demo motion where it is not there).
-        seed, sampler, num_steps, guidance, precision: as ``Both2HandsPipeline.__call__``.
+        seed, sampler, num_steps, guidance, precision, timing_temperature: as
+            ``Both2HandsPipeline.__call__``.
         body_branch: ``"diffusion"`` (the gate), a plug-in's name, or None: the text branch
             alone projected onto each body (a diagnosis of the text branch, not the gate).
     """
@@ -592,6 +594,7 @@ def run_gate(
         guidance=guidance,
         precision=precision,
         body_branch=body_branch,
+        timing_temperature=timing_temperature,
     )
     report = GateReport()
     for split in splits:

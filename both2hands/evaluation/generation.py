@@ -93,6 +93,7 @@ def generate_global_rows(
     precision: str = "float32",
     noise: str = "batch",
     body_branch: Sequence[torch.Tensor] | None = None,
+    timing_temperature: float | None = None,
 ) -> GlobalRows:
     """Return every condition's rows (``GENERATED_ROWS``) as physical global hands.
 
@@ -102,8 +103,9 @@ def generate_global_rows(
             (``HandDenoiser.encode_text``).
         conditions: clips at the model's frame rate, each with the text to generate for.
         num_samples: samples per condition (MultiModality needs several).
-        sampler, num_steps, guidance, blend_passes, precision: as ``Both2HandsPipeline.__call__``
-            (``guidance`` None: the model's ``config.guidance``).
+        sampler, num_steps, guidance, blend_passes, precision, timing_temperature: as
+            ``Both2HandsPipeline.__call__`` (``guidance`` None: the model's ``config.guidance``;
+            ``timing_temperature`` None: the text denoiser's own).
         seed: seeds all noise; the same arguments give the same hands.
         batch_size: windows × samples sampled in one batch (32 was the fastest of 16–256 on
             the 2-core CPU with the default model).
@@ -139,6 +141,8 @@ def generate_global_rows(
         )
         for index, (body, condition) in enumerate(zip(bodies, conditions, strict=True))
     ]
-    settings = SamplingSettings(sampler, num_steps, guidance, blend_passes, precision)
+    settings = SamplingSettings(
+        sampler, num_steps, guidance, blend_passes, precision, timing_temperature=timing_temperature
+    )
     hands = generate_hands(model, requests, num_samples, settings, seed, noise, batch_size)
     return GlobalRows(hands, bodies)

@@ -43,7 +43,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder
-from both2hands.config import check_guidance, check_precision
+from both2hands.config import check_guidance, check_precision, check_timing_temperature
 from both2hands.evaluation.evaluator import DEFAULT_EVALUATOR_PATH, HandMotionEvaluator
 from both2hands.evaluation.generation import (
     GENERATED_ROWS,
@@ -155,8 +155,8 @@ class ProtocolConfig:
         wrong_text: score the ``wrong_text`` row (each clip's text replaced by another clip's,
             blended with the replication's own body branch: a second text-branch sampling run
             per replication); False leaves it undefined.
-        sampler, num_steps, guidance, blend_passes, precision: generation, as
-            ``Both2HandsPipeline``.
+        sampler, num_steps, guidance, blend_passes, precision, timing_temperature: generation,
+            as ``Both2HandsPipeline``.
         seed: seeds text choices, batches, pairs and noise.
     """
 
@@ -180,11 +180,15 @@ class ProtocolConfig:
     blend_passes: int = 3
     precision: str = "float32"
     """The denoisers' arithmetic, as ``Both2HandsPipeline.__call__``."""
+    timing_temperature: float | None = None
+    """None: the text denoiser's own (a model with timing bins)."""
     seed: int = 0
 
     def __post_init__(self) -> None:
         if self.guidance is not None:
             check_guidance(self.guidance)
+        if self.timing_temperature is not None:
+            check_timing_temperature(self.timing_temperature)
         check_precision(self.precision)
         if self.replications < 1:
             raise ValueError(f"replications must be at least 1, got {self.replications}.")
@@ -495,6 +499,7 @@ def _generate(
         blend_passes=config.blend_passes,
         precision=config.precision,
         body_branch=None if body_branch is None else [h.body_branch for h in body_branch.hands],
+        timing_temperature=config.timing_temperature,
     )
 
 
@@ -772,6 +777,8 @@ class _KeptReplications:
             key: value
             for key, value in asdict(config).items()
             if key not in ("replications", "mm_replications")
+            # unset, as before it existed: partial runs started then still resume
+            and not (key == "timing_temperature" and value is None)
         }
         # Without the paths: the same files elsewhere are the same run.
         files = {

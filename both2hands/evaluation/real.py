@@ -224,6 +224,7 @@ def real_motion_report(
     guidance: float | None = None,
     precision: str = "float32",
     margin_deg: float = DEFAULT_MARGIN_DEG,
+    timing_temperature: float | None = None,
 ) -> RealMotionReport:
     """Return the real-motion report of ``pipe`` (a ``Both2HandsPipeline``) on real files.
 
@@ -237,6 +238,8 @@ def real_motion_report(
     settings = dict(
         seed=seed, sampler=sampler, num_steps=num_steps, guidance=guidance, precision=precision
     )
+    if timing_temperature is not None:  # recorded only where set: older reports stay the same
+        settings["timing_temperature"] = timing_temperature
     results = pipe(text=texts, body=clips, **settings)
     generated = [result.hand_pose[0] for result in results]
     report = real_motion_figures(

@@ -41,6 +41,7 @@ import torch
 from einops import rearrange
 from torch import nn
 
+from both2hands.config import check_timing_temperature
 from both2hands.models.layers import (
     SIZE_LIMITS,
     SinusoidalPositionalEncoding,
@@ -137,10 +138,7 @@ class DenoiserConfig:
                 "timing_bins is told through the per-hand codes: it needs hand_text_layers > 0, "
                 f"got hand_text_layers={self.hand_text_layers}."
             )
-        if not 0.0 <= self.timing_temperature <= 100.0:
-            raise ValueError(
-                f"timing_temperature must be in [0, 100], got {self.timing_temperature}."
-            )
+        check_timing_temperature(self.timing_temperature)
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."

@@ -12,7 +12,13 @@ from pathlib import Path
 from typing import Any, Literal
 
 from both2hands.checkpoint import ModelConfig, upgrade_model_config
-from both2hands.config import ConfigError, check_guidance, check_positive, load_config_file
+from both2hands.config import (
+    ConfigError,
+    check_guidance,
+    check_positive,
+    check_timing_temperature,
+    load_config_file,
+)
 
 __all__ = [
     "MAX_SEED",
@@ -235,11 +241,8 @@ class Stage2Config:
             )
         if self.windows < 1:
             raise ValueError(f"stage2.windows must be positive, got {self.windows}.")
-        if self.timing_temperature is not None and not 0.0 <= self.timing_temperature <= 100.0:
-            raise ValueError(
-                f"stage2.timing_temperature must be in [0, 100] or null, got "
-                f"{self.timing_temperature}."
-            )
+        if self.timing_temperature is not None:
+            check_timing_temperature(self.timing_temperature, "stage2.timing_temperature")
 
 
 @dataclass(frozen=True)

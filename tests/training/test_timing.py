@@ -3,6 +3,7 @@ condition and head (``timing_bins``), its loss (``stage1.timing_loss``) and its 
 
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -208,7 +209,7 @@ def test_temperature_zero_takes_the_most_likely_bins_and_a_low_one_nearly_so(rea
     share = (draws[1.0] == 2).float().mean().item()
     expected = math.exp(3) / (7 + math.exp(1) + math.exp(3) + math.exp(2))
     assert abs(share - expected) < 0.06  # 600 draws: a binomial standard error of 0.02
-    with pytest.raises(ValueError, match="timing_temperature must be in"):
+    with pytest.raises(ValueError, match=r"timing_temperature must be a number in \[0, 100\]"):
         DenoiserConfig(timing_temperature=-1.0)
 
 
@@ -238,3 +239,45 @@ def test_the_stage2_timing_temperature_needs_timing_bins(tmp_path):
     recipe.write_text("stage2: {inputs: sampled, timing_temperature: 1.0}\n")
     with pytest.raises(ConfigError, match="stage2.timing_temperature sets the timing draw"):
         load_train_config(recipe)
+
+
+def test_a_generate_call_chooses_the_timing_draw(tmp_path, tiny_model_folder, tiny_model_writer):
+    from both2hands.motion.demo import demo_motion
+    from both2hands.pipeline import Both2HandsPipeline
+
+    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
+    folder = tiny_model_writer(
+        tmp_path / "model", text_denoiser={**reader, "timing_bins": 10, "timing_temperature": 0.0}
+    )
+    pipe = Both2HandsPipeline.from_pretrained(folder)
+    denoiser = pipe.model.networks["text_denoiser"]
+    with torch.no_grad():  # the head's most likely bin: 7 for every text and hand
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.copy_(torch.tensor([0.0] * 7 + [1.0, 0, 0]))
+    told = []
+    denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    call = dict(text="wave", body=demo_motion(30), num_samples=20, sampler="ddim", num_steps=2)
+    own = pipe(**call)  # the model's own setting: 0, each hand's most likely bin
+    assert (told[-1] == 7).all() and told[-1].shape == (20, 2)
+    drawn = pipe(**call, timing_temperature=1.0)  # bin 7 with probability e / (9 + e), 0.23
+    assert (told[-1] != 7).any() and (told[-1] == 7).any()
+    assert not np.allclose(own.hand_pose, drawn.hand_pose)
+    np.testing.assert_array_equal(pipe(**call, timing_temperature=0.0).hand_pose, own.hand_pose)
+    with pytest.raises(ValueError, match=r"timing_temperature must be a number in \[0, 100\]"):
+        pipe(**call, timing_temperature=-0.5)
+    untimed = Both2HandsPipeline.from_pretrained(tiny_model_folder)
+    with pytest.raises(ValueError, match="this model has none"):
+        untimed(**call, timing_temperature=1.0)
+
+
+def test_the_protocol_and_batch_generation_check_the_timing_temperature(tmp_path):
+    from both2hands.batch import generate_dataset
+    from both2hands.evaluation.protocol import ProtocolConfig
+
+    with pytest.raises(ValueError, match=r"timing_temperature must be a number in \[0, 100\]"):
+        ProtocolConfig(timing_temperature=float("nan"))
+    with pytest.raises(ValueError, match=r"timing_temperature must be a number in \[0, 100\]"):
+        generate_dataset(None, tmp_path, tmp_path / "out", timing_temperature=101.0)
+    assert list(tmp_path.iterdir()) == []
