@@ -101,6 +101,16 @@ def _timed(timings: dict[str, float], name: str) -> Iterator[None]:
     timings[name] = timings.get(name, 0.0) + time.perf_counter() - clock
 
 
+TIMINGS = {"most likely": 0.0, "drawn": 1.0}
+"""The app's timing choices: each hand's most likely tenth of the window, or one drawn from the
+model's timing head (``Both2HandsPipeline.__call__``'s ``timing_temperature``)."""
+
+
+def _own_timing(temperature: float) -> str:
+    """Return the choice nearest a model's own timing temperature."""
+    return min(TIMINGS, key=lambda name: abs(TIMINGS[name] - temperature))
+
+
 def _body_controls(source: str) -> tuple[dict, dict, dict]:
     """Return visibility updates of the upload, clip index and still-body frames controls."""
     return (
@@ -245,9 +255,11 @@ class HandsApp:
         guidance: float | None = None,
         sampler: str = "dpm",
         steps: float | None = 0,
+        timing: str | None = None,
     ) -> tuple[str, list[str], _Result]:
         """Return the request's status line (its seconds and their parts), the downloads (an
-        ``.npz`` and a ``.bvh`` per sample) and the result for the preview steps.
+        ``.npz`` and a ``.bvh`` per sample) and the result for the preview steps. ``timing``
+        is a key of ``TIMINGS`` (a model with timing bins), None the model's own setting.
 
         Raises:
             gr.Error: one line naming what was wrong with the input.
@@ -257,6 +269,8 @@ class HandsApp:
         samples, step_count, guidance = self._settings(num_samples, steps, guidance)
         if sampler not in SAMPLERS:
             raise _fail(f"Unknown sampler {sampler!r}; expected one of {', '.join(SAMPLERS)}.")
+        if timing is not None and timing not in TIMINGS:
+            raise _fail(f"Unknown timing {timing!r}; expected one of {', '.join(TIMINGS)}.")
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
@@ -273,6 +287,7 @@ class HandsApp:
                     num_steps=step_count,
                     guidance=guidance,
                     num_frames=frames,
+                    timing_temperature=None if timing is None else TIMINGS[timing],
                 )
                 parts = {"body": loaded - clock, **result.timings}
                 downloads = self._write(result.motions, source, parts)
@@ -433,6 +448,15 @@ class HandsApp:
                             minimum=0,
                             label="Steps (0: the sampler's default)",
                         )
+                        timed = bool(config.text_denoiser.timing_bins)
+                        timing = gr.Radio(
+                            list(TIMINGS),
+                            value=_own_timing(config.text_denoiser.timing_temperature)
+                            if timed
+                            else None,
+                            label="When the hands move (a model with timing bins)",
+                            visible=timed,
+                        )
                     submit = gr.Button("Generate", variant="primary", elem_id="generate")
                 with gr.Column():
                     status = gr.Markdown(elem_id="status")
@@ -469,6 +493,7 @@ class HandsApp:
                     guidance,
                     sampler,
                     steps,
+                    timing,
                 ],
                 outputs=[status, downloads, result],
                 api_name="generate",

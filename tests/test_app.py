@@ -221,3 +221,33 @@ def test_the_server_warms_up_stops_and_its_files_are_removed(tiny_pipe) -> None:
     assert not running.folder.exists()
     with socket.socket() as probe:
         assert probe.connect_ex(("127.0.0.1", port)) != 0
+
+
+def test_the_timing_choice_reaches_the_model_and_bad_ones_are_refused(
+    tiny_model_writer, tmp_path
+) -> None:
+    from both2hands.app import TIMINGS, _own_timing
+
+    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
+    folder = tiny_model_writer(
+        tmp_path / "model", text_denoiser={**reader, "timing_bins": 10, "timing_temperature": 0.0}
+    )
+    pipe = Both2HandsPipeline.from_pretrained(folder)
+    denoiser = pipe.model.networks["text_denoiser"]
+    with torch.no_grad():  # the head's most likely bin: 7 for every text and hand
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.copy_(torch.tensor([0.0] * 7 + [1.0, 0, 0]))
+    told = []
+    denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    app = HandsApp(pipe, tmp_path / "work", AppLimits(max_samples=16))
+    request = dict(still_frames=20, num_samples=16, sampler="ddim", steps=2)
+    app.generate("wave", "still body", **request, timing="most likely")
+    assert (told[-1] == 7).all()
+    app.generate("wave", "still body", **request, timing="drawn")  # bin 7 with p = 0.23
+    assert (told[-1] == 7).any() and (told[-1] != 7).any()
+    with pytest.raises(gr.Error, match="Unknown timing 'sometimes'; expected one of most likely"):
+        app.generate("wave", "still body", **request, timing="sometimes")
+    assert _own_timing(0.0) == "most likely" and _own_timing(1.0) == "drawn"
+    assert TIMINGS == {"most likely": 0.0, "drawn": 1.0}
