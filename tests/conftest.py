@@ -167,3 +167,29 @@ def assert_refused() -> Callable[..., str]:
     """Return ``assert_refused(code, stderr, *names)``: the exit status is 2 and stderr is one
     line that names each of ``names`` (the file, key or flag), with no traceback."""
     return _assert_refused
+
+
+@pytest.fixture
+def timed_pipeline(tmp_path_factory):
+    """Return ``(pipeline, told)``: a tiny model with timing bins (its own temperature 0) whose
+    timing head's most likely bin is 7 for every text and hand (e / (9 + e) = 0.23 of a draw at
+    temperature 1), and the list each text-denoiser call appends the bins it was told to."""
+    import torch
+
+    from both2hands.pipeline import Both2HandsPipeline
+
+    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
+    folder = write_tiny_model(
+        tmp_path_factory.mktemp("timed_model") / "model",
+        text_denoiser={**reader, "timing_bins": 10, "timing_temperature": 0.0},
+    )
+    pipe = Both2HandsPipeline.from_pretrained(folder)
+    denoiser = pipe.model.networks["text_denoiser"]
+    with torch.no_grad():
+        denoiser.timing_head.weight.zero_()
+        denoiser.timing_head.bias.copy_(torch.tensor([0.0] * 7 + [1.0, 0, 0]))
+    told = []
+    denoiser.register_forward_pre_hook(
+        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
+    )
+    return pipe, told

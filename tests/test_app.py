@@ -224,23 +224,11 @@ def test_the_server_warms_up_stops_and_its_files_are_removed(tiny_pipe) -> None:
 
 
 def test_the_timing_choice_reaches_the_model_and_bad_ones_are_refused(
-    tiny_model_writer, tmp_path
+    timed_pipeline, tmp_path
 ) -> None:
     from both2hands.app import TIMINGS, _own_timing
 
-    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
-    folder = tiny_model_writer(
-        tmp_path / "model", text_denoiser={**reader, "timing_bins": 10, "timing_temperature": 0.0}
-    )
-    pipe = Both2HandsPipeline.from_pretrained(folder)
-    denoiser = pipe.model.networks["text_denoiser"]
-    with torch.no_grad():  # the head's most likely bin: 7 for every text and hand
-        denoiser.timing_head.weight.zero_()
-        denoiser.timing_head.bias.copy_(torch.tensor([0.0] * 7 + [1.0, 0, 0]))
-    told = []
-    denoiser.register_forward_pre_hook(
-        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
-    )
+    pipe, told = timed_pipeline
     app = HandsApp(pipe, tmp_path / "work", AppLimits(max_samples=16))
     request = dict(still_frames=20, num_samples=16, sampler="ddim", steps=2)
     app.generate("wave", "still body", **request, timing="most likely")

@@ -241,23 +241,11 @@ def test_the_stage2_timing_temperature_needs_timing_bins(tmp_path):
         load_train_config(recipe)
 
 
-def test_a_generate_call_chooses_the_timing_draw(tmp_path, tiny_model_folder, tiny_model_writer):
+def test_a_generate_call_chooses_the_timing_draw(timed_pipeline, tiny_model_folder):
     from both2hands.motion.demo import demo_motion
     from both2hands.pipeline import Both2HandsPipeline
 
-    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
-    folder = tiny_model_writer(
-        tmp_path / "model", text_denoiser={**reader, "timing_bins": 10, "timing_temperature": 0.0}
-    )
-    pipe = Both2HandsPipeline.from_pretrained(folder)
-    denoiser = pipe.model.networks["text_denoiser"]
-    with torch.no_grad():  # the head's most likely bin: 7 for every text and hand
-        denoiser.timing_head.weight.zero_()
-        denoiser.timing_head.bias.copy_(torch.tensor([0.0] * 7 + [1.0, 0, 0]))
-    told = []
-    denoiser.register_forward_pre_hook(
-        lambda module, args, kwargs: told.append(kwargs["timing"]), with_kwargs=True
-    )
+    pipe, told = timed_pipeline
     call = dict(text="wave", body=demo_motion(30), num_samples=20, sampler="ddim", num_steps=2)
     own = pipe(**call)  # the model's own setting: 0, each hand's most likely bin
     assert (told[-1] == 7).all() and told[-1].shape == (20, 2)
