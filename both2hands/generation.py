@@ -197,7 +197,6 @@ def sample_normalized_branches(
     padding: torch.Tensor | None = None,
     generator: torch.Generator | None = None,
     noise: dict[str, torch.Tensor] | None = None,
-    timing_temperature: float | None = None,
 ) -> tuple[torch.Tensor | None, torch.Tensor | None, torch.Tensor | None]:
     """Sample the branches of a batch of windows already in the networks' frame and normalised:
     return ``(X_B, x_T, X_T)``, the body branch, the text branch's local hands and those
@@ -213,9 +212,9 @@ def sample_normalized_branches(
         body: the normalised ``C_B`` ``(batch, frames, 22, 9)``; ``text`` the text denoiser's
             input per row, or None for no text branch.
         body_denoiser: run the body branch.
-        settings: sampler, steps, precision, progress (``guidance`` is the explicit argument).
+        settings: sampler, steps, precision, progress and timing draw (``guidance`` is the
+            explicit argument).
         clamp: x0 clamp in normalised space (the model's ``clamp``).
-        timing_temperature: the timing head's draw (None: the text denoiser's own setting).
     """
     samples = sample_branches(
         diffusion,
@@ -233,7 +232,7 @@ def sample_normalized_branches(
         show_progress=settings.show_progress,
         precision=settings.precision,
         noise=noise,
-        timing_temperature=timing_temperature,
+        timing_temperature=settings.timing_temperature,
     )
     projected = None
     if samples.hands_local is not None:
@@ -302,7 +301,6 @@ def _sample_batch(
             padding=padding,
             generator=generator,
             noise=noise,
-            timing_temperature=settings.timing_temperature,
         )
         hands_body, hands_local, projected = branches
     if first.branch_hands is not None:
@@ -363,8 +361,7 @@ def generate_hands(
     if settings.timing_temperature is not None and not model.config.text_denoiser.timing_bins:
         raise ValueError(
             "timing_temperature (--timing-temperature) chooses each hand's timing in a model with "
-            "timing bins; this "
-            "model has none (its text_denoiser.timing_bins is 0)."
+            "timing bins; this model has none (its text_denoiser.timing_bins is 0)."
         )
     window = model.config.window
     own: dict[int, list[_Window]] = {}

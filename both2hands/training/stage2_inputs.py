@@ -103,7 +103,9 @@ def sample_branch_outputs(
     """
     body_denoiser, text_denoiser = denoisers
     networks = {"body_denoiser": body_denoiser, "text_denoiser": text_denoiser}
-    settings = SamplingSettings(sampler=sampler, num_steps=num_steps)
+    settings = SamplingSettings(
+        sampler=sampler, num_steps=num_steps, timing_temperature=timing_temperature
+    )
     generator = torch.Generator().manual_seed(seed)
     windows = torch.randperm(len(bank), generator=generator)[: min(count, len(bank))]
     parts: dict[str, list[torch.Tensor]] = {"text_index": [], "hands_body": [], "hands_text": []}
@@ -126,7 +128,6 @@ def sample_branch_outputs(
             guidance=guidance,
             padding=batch.padding,
             generator=generator,
-            timing_temperature=timing_temperature,
         )
         hands_text = projected if hand_projection else hands_local
         parts["text_index"].append(batch.text_index.cpu())
