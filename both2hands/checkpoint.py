@@ -336,18 +336,26 @@ def _check_text_encoder(spec: dict[str, Any], config_path: Path) -> None:
         )
 
 
+def build_networks(config: ModelConfig) -> dict[str, nn.Module]:
+    """Return a model's three networks, freshly initialised, as ``config`` sizes them (the
+    denoisers given the schedule's ᾱ, which a ``skip_connection`` reads)."""
+    from both2hands.models import CrossAttentionBlender, HandDenoiser
+
+    alphas_cumprod = config.diffusion.alphas_cumprod()
+    return {
+        "body_denoiser": HandDenoiser(config.body_denoiser, alphas_cumprod),
+        "text_denoiser": HandDenoiser(config.text_denoiser, alphas_cumprod),
+        "blender": CrossAttentionBlender(config.blender),
+    }
+
+
 def load_model_folder(path: str | Path, device: torch.device | str = "cpu") -> LoadedModel:
     """Return the networks (eval mode), statistics, skeleton and config of a model folder."""
-    from both2hands.models import CrossAttentionBlender, HandDenoiser
 
     path = Path(path)
     config = read_model_config(path)
     _check_text_encoder(config.text_encoder, path / "config.json")
-    networks: dict[str, nn.Module] = {
-        "body_denoiser": HandDenoiser(config.body_denoiser),
-        "text_denoiser": HandDenoiser(config.text_denoiser),
-        "blender": CrossAttentionBlender(config.blender),
-    }
+    networks = build_networks(config)
     for name, module in networks.items():
         load_weights(module, path / f"{name}.safetensors")
         module.to(device).eval().requires_grad_(False)

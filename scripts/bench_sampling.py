@@ -36,11 +36,11 @@ import torch
 import yaml
 
 from both2hands.benchmarking import recorded_run
-from both2hands.checkpoint import ModelConfig
+from both2hands.checkpoint import ModelConfig, build_networks
 from both2hands.config import config_from_dict
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton
-from both2hands.models import CrossAttentionBlender, HandDenoiser
+from both2hands.models import HandDenoiser
 from both2hands.projection import blender_text_input, project_normalized
 from both2hands.sampling import blend, sample_branches
 from both2hands.text import MissingTextEncoderWeightsError, build_text_encoder
@@ -136,11 +136,7 @@ def main(argv: list[str] | None = None) -> None:
         for size in args.configs:
             config = _model_config(size)
             torch.manual_seed(0)
-            networks = {
-                "body_denoiser": HandDenoiser(config.body_denoiser),
-                "text_denoiser": HandDenoiser(config.text_denoiser),
-                "blender": CrossAttentionBlender(config.blender),
-            }
+            networks = build_networks(config)
             networks = {name: network.to(args.device).eval() for name, network in networks.items()}
             text, encoder = _text_input(config, networks["text_denoiser"])
             text = text.to(args.device)

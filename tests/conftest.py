@@ -80,9 +80,9 @@ def write_tiny_model(
     ``text_denoiser`` sets further fields of the text denoiser's ``DenoiserConfig``."""
     import torch
 
-    from both2hands.checkpoint import ModelConfig, save_model_folder
+    from both2hands.checkpoint import ModelConfig, build_networks, save_model_folder
     from both2hands.geometry import NormalizationStats, Skeleton
-    from both2hands.models import BlenderConfig, CrossAttentionBlender, DenoiserConfig, HandDenoiser
+    from both2hands.models import BlenderConfig, DenoiserConfig
     from both2hands.motion.demo import demo_motion
 
     torch.manual_seed(seed)
@@ -96,11 +96,7 @@ def write_tiny_model(
         frame=frame,
         joint_limits=joint_limits,
     )
-    networks = {
-        "body_denoiser": HandDenoiser(config.body_denoiser),
-        "text_denoiser": HandDenoiser(config.text_denoiser),
-        "blender": CrossAttentionBlender(config.blender),
-    }
+    networks = build_networks(config)
     features = demo_motion(60).features(Skeleton.default())
     stats = {
         "body": NormalizationStats.fit(features.body_global),

@@ -104,6 +104,12 @@ class DenoiserConfig:
     output_smoothing: int = 0
     """Kernel (odd, frames) of a learned depthwise temporal convolution over the output, started as
     a binomial smoother, so that frames of neighbouring tokens agree (0: none, as the paper)."""
+    skip_connection: bool = False
+    """Predict x0 as ``sqrt(ᾱ_t) x_t + sqrt(1 - ᾱ_t) F`` with F the network's output, instead of
+    F itself (the paper): the noisy input passes through in proportion to its signal, so that
+    at low noise the prediction keeps the detail of ``x_t`` (the x0 of v-prediction; Karras et
+    al.'s skip connection with a data deviation of 1, the features' standard scores). The
+    network needs the schedule's ᾱ (``HandDenoiser(config, alphas_cumprod)``)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -143,6 +149,14 @@ class DenoiserConfig:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
             )
+        if self.skip_connection and self.output_smoothing:
+            # The skip path carries x_t's frame-to-frame alternation, which a smoothed F cannot
+            # cancel: every sample would keep it.
+            raise ValueError(
+                "skip_connection passes the noisy input around the network, so the network's "
+                "output cannot be smoothed: set output_smoothing to 0, got "
+                f"output_smoothing={self.output_smoothing}."
+            )
         if self.hand_tokens and self.hand_joints % 2:
             raise ValueError(
                 f"hand_tokens splits the joints into two hands: hand_joints must be even, got "
@@ -155,9 +169,17 @@ class DenoiserConfig:
 class HandDenoiser(nn.Module):
     """Predicts clean hand features ``(batch, frames, 30, 9)`` from noisy ones at timestep t."""
 
-    def __init__(self, config: DenoiserConfig) -> None:
+    def __init__(self, config: DenoiserConfig, alphas_cumprod: torch.Tensor | None = None) -> None:
         super().__init__()
         self.config = config
+        if config.skip_connection:
+            if alphas_cumprod is None:
+                raise ValueError(
+                    "A denoiser with skip_connection needs the schedule: pass alphas_cumprod "
+                    "(DiffusionConfig.alphas_cumprod())."
+                )
+            # Not saved with the weights: the model config's diffusion section sets it.
+            self.register_buffer("alphas_cumprod", alphas_cumprod.float(), persistent=False)
         joints_per_token = config.hand_joints // self.tokens_per_patch
         hand_width = joints_per_token * config.feature_dim * config.frames_per_token
         body_width = config.body_joints * config.feature_dim * config.frames_per_token
@@ -338,6 +360,9 @@ class HandDenoiser(nn.Module):
         )[:, :frames]
         if self.config.output_smoothing:
             output = self._smooth(output, padding_mask)
+        if self.config.skip_connection:
+            alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
+            output = alpha_bar.sqrt() * noisy_hands + (1.0 - alpha_bar).sqrt() * output
         return output
 
     def _smooth(self, output: torch.Tensor, padding_mask: torch.Tensor | None) -> torch.Tensor:

@@ -33,7 +33,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 from tqdm.auto import tqdm
 
-from both2hands.checkpoint import save_model_folder
+from both2hands.checkpoint import build_networks, save_model_folder
 from both2hands.config import ConfigError
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import Skeleton
@@ -352,7 +352,8 @@ def _prepare_run(
         frame=config.model.frame,
     )
     text_table = _encode_texts(config, bank.texts, show_progress and accelerator.is_main_process)
-    text_denoiser = HandDenoiser(config.model.text_denoiser)
+    networks = build_networks(config.model)
+    text_denoiser = networks["text_denoiser"]
     text_denoiser.set_text_statistics(text_table)
     balance = config.data.balance_gestures
     return _Run(
@@ -360,9 +361,9 @@ def _prepare_run(
         config=config,
         bank=bank,
         text_table=text_table,
-        body_denoiser=HandDenoiser(config.model.body_denoiser),
+        body_denoiser=networks["body_denoiser"],
         text_denoiser=text_denoiser,
-        blender=CrossAttentionBlender(config.model.blender),
+        blender=networks["blender"],
         diffusion=MotionDiffusion(config.model.diffusion),
         skeleton=skeleton,
         folder=TrainingRun(config.output_dir, accelerator),
