@@ -299,23 +299,24 @@ def test_compare_gates_refuses_files_of_different_requests(load_script, tmp_path
         load_script("compare_gates").main([str(baseline), str(tmp_path / "bad.json")])
 
 
-def test_denoiser_noise_levels_sees_a_skip_connection_pass_its_input(
+def test_denoiser_noise_levels_prints_each_step_and_the_inputs_hand_computed_error(
     load_script, capsys, tmp_path, tiny_synthetic, tiny_model_writer
 ) -> None:
     script = load_script("denoiser_noise_levels")
-    skip = tiny_model_writer(tmp_path / "skip", text_denoiser={"skip_connection": True})
-    plain = tiny_model_writer(tmp_path / "plain")
+    model = tiny_model_writer(tmp_path / "model", text_denoiser={"skip_connection": True})
     out = tmp_path / "levels.json"
-    common = ["--data", str(tiny_synthetic), "--split", "test", "--timesteps", "0", "999"]
-    script.main(["--checkpoint", str(skip), *common, "--out", str(out)])
+    argv = ["--checkpoint", str(model), "--data", str(tiny_synthetic), "--split", "test"]
+    script.main([*argv, "--timesteps", "0", "500", "999", "--out", str(out)])
     lines = capsys.readouterr().out.splitlines()
     result = json.loads(out.read_text())
     assert result["clips"] == 36 and lines[0] == "36 clips of test, the first window of each"
-    first, last = result["rows"]
-    assert (first["timestep"], last["timestep"]) == (0, 999) and last["input_error"] is None
-    # At t = 0 (ᾱ ≈ 1) the skip prediction is the input, plus 0.6 % of the random network's.
-    assert first["text_error"] == pytest.approx(first["input_error"], rel=0.5, abs=0.02)
-    assert _numbers(lines[2])[2] == pytest.approx(first["text_error"], abs=5e-5)
-    without = script.noise_levels(plain, tiny_synthetic, "test", 36, [0])["rows"][0]
-    assert without["text_error"] > 10 * first["text_error"]  # a random network does not copy
-    assert without["input_error"] == pytest.approx(first["input_error"])  # the same noise draw
+    rows = result["rows"]
+    assert [row["timestep"] for row in rows] == [0, 500, 999] and rows[2]["input_error"] is None
+    # x_t / sqrt(ᾱ) - x0 is sigma_t times standard noise: its mean absolute value sigma sqrt(2/pi)
+    for row in rows[:2]:
+        sigma = math.sqrt((1 - row["alpha_bar"]) / row["alpha_bar"])
+        assert row["input_error"] == pytest.approx(sigma * math.sqrt(2 / math.pi), rel=0.02)
+    for line, row in zip(lines[2:], rows, strict=True):
+        assert _numbers(line)[:4] == pytest.approx(
+            [row["timestep"], row["alpha_bar"], row["text_error"], row["body_error"]], abs=5e-4
+        )

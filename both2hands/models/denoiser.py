@@ -105,11 +105,14 @@ class DenoiserConfig:
     """Kernel (odd, frames) of a learned depthwise temporal convolution over the output, started as
     a binomial smoother, so that frames of neighbouring tokens agree (0: none, as the paper)."""
     skip_connection: bool = False
-    """Predict x0 as ``sqrt(ᾱ_t) x_t + sqrt(1 - ᾱ_t) F`` with F the network's output, instead of
-    F itself (the paper): the noisy input passes through in proportion to its signal, so that
-    at low noise the prediction keeps the detail of ``x_t`` (the x0 of v-prediction; Karras et
-    al.'s skip connection with a data deviation of 1, the features' standard scores). The
-    network needs the schedule's ᾱ (``HandDenoiser(config, alphas_cumprod)``)."""
+    """Add ``sqrt(ᾱ_t) S(x_t)`` to the network's x0 prediction, S a linear decoding of the noisy
+    tokens' input embedding back to their frames (started at zero, so training begins from the
+    network alone). At low noise the prediction can then pass the detail of ``x_t`` through,
+    which the network's width cannot carry through its layers; decoding the embedding, not the
+    raw input, keeps the path inside what the network sees, so that the network can cancel the
+    noise the path carries (a raw ``sqrt(ᾱ_t) x_t`` path would leave the noise of every input
+    direction the embedding drops in every sample). The network needs the schedule's ᾱ
+    (``HandDenoiser(config, alphas_cumprod)``)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -148,14 +151,6 @@ class DenoiserConfig:
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
-            )
-        if self.skip_connection and self.output_smoothing:
-            # The skip path carries x_t's frame-to-frame alternation, which a smoothed F cannot
-            # cancel: every sample would keep it.
-            raise ValueError(
-                "skip_connection passes the noisy input around the network, so the network's "
-                "output cannot be smoothed: set output_smoothing to 0, got "
-                f"output_smoothing={self.output_smoothing}."
             )
         if self.hand_tokens and self.hand_joints % 2:
             raise ValueError(
@@ -240,6 +235,9 @@ class HandDenoiser(nn.Module):
                 layer, config.num_layers, enable_nested_tensor=False
             )
         self.output = nn.Linear(config.latent_dim, hand_width)
+        if config.skip_connection:
+            self.skip_decoder = nn.Linear(config.latent_dim, hand_width, bias=False)
+            nn.init.zeros_(self.skip_decoder.weight)
 
     @property
     def tokens_per_patch(self) -> int:
@@ -344,26 +342,33 @@ class HandDenoiser(nn.Module):
         timing_codes = None
         if self.config.timing_bins:
             timing_codes = self._timing_codes(timing, tokens.shape[1], padding_mask, batch)
-        sequence = self._sequence(prefix, tokens, hand_codes, timing_codes)
+        embedded = self.input_embedding(tokens)
+        sequence = self._sequence(prefix, embedded, hand_codes, timing_codes)
         if mask is not None:
             mask = torch.cat((mask.new_zeros(batch, 1), mask), dim=1)
         if memory is not None:
             hidden = self._decode(self.transformer, sequence, memory, mask, memory_mask)
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
-        output = rearrange(
-            self.output(hidden[:, 1:]),
+        output = self._frames(self.output(hidden[:, 1:]), frames)
+        if self.config.output_smoothing:
+            output = self._smooth(output, padding_mask)
+        if self.config.skip_connection:
+            alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
+            passed = self.skip_decoder(rearrange(embedded, "b n h d -> b (n h) d"))
+            output = output + alpha_bar.sqrt() * self._frames(passed, frames)
+        return output
+
+    def _frames(self, per_token: torch.Tensor, frames: int) -> torch.Tensor:
+        """Return per-token outputs ``(batch, patches * hands, width)`` as frames
+        ``(batch, frames, 30, 9)``."""
+        return rearrange(
+            per_token,
             "b (n h) (p j f) -> b (n p) (h j) f",
             h=self.tokens_per_patch,
             p=self.config.frames_per_token,
             f=self.config.feature_dim,
         )[:, :frames]
-        if self.config.output_smoothing:
-            output = self._smooth(output, padding_mask)
-        if self.config.skip_connection:
-            alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
-            output = alpha_bar.sqrt() * noisy_hands + (1.0 - alpha_bar).sqrt() * output
-        return output
 
     def _smooth(self, output: torch.Tensor, padding_mask: torch.Tensor | None) -> torch.Tensor:
         """Return ``output`` ``(batch, frames, joints, 9)`` through the temporal convolution.
@@ -536,16 +541,16 @@ class HandDenoiser(nn.Module):
     def _sequence(
         self,
         prefix: torch.Tensor,
-        tokens: torch.Tensor,
+        embedded: torch.Tensor,
         hand_codes: torch.Tensor | None = None,
         timing_codes: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """Return the embedded sequence ``(batch, 1 + patches * hands, latent)``: the prefix, then
-        each patch's tokens (left before right), with the patch's position (the prefix is 0) and,
+        each patch's tokens (left before right; their input embedding ``embedded``
+        ``(batch, patches, hands, latent)``), with the patch's position (the prefix is 0) and,
         from the per-hand reader, their hand's code ``hand_codes`` ``(batch, 2, latent)``, and
         what each token is told of its hand's timing, ``timing_codes``
         ``(batch, patches, 2, latent)``."""
-        embedded = self.input_embedding(tokens)
         if self.config.hand_tokens:
             embedded = embedded + self.hand_embedding.to(embedded.dtype)
         if hand_codes is not None:

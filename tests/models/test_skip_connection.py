@@ -1,5 +1,6 @@
-"""The denoisers' skip connection: x0 = sqrt(ᾱ_t) x_t + sqrt(1 - ᾱ_t) F, the schedule from the
-model config, refused where it cannot work."""
+"""The denoisers' skip connection: ``sqrt(ᾱ_t) S(W x_t + b)`` added to the network's x0, S a
+linear decoding of the tokens' input embedding, started at zero, the schedule from the model
+config."""
 
 import pytest
 import torch
@@ -12,41 +13,51 @@ TINY = dict(latent_dim=16, num_layers=1, num_heads=2, ff_dim=16, dropout=0.0)
 
 
 def _pair(**config):
-    """A denoiser with the skip connection and one without, with the same weights."""
+    """A denoiser with the skip connection and one without, with the same network weights."""
     alphas_cumprod = DiffusionConfig().alphas_cumprod()
     torch.manual_seed(0)
     skip = HandDenoiser(DenoiserConfig(skip_connection=True, **config, **TINY), alphas_cumprod)
     plain = HandDenoiser(DenoiserConfig(**config, **TINY))
-    plain.load_state_dict(skip.state_dict())  # the schedule is not part of the weights
+    weights = {k: v for k, v in skip.state_dict().items() if not k.startswith("skip_decoder")}
+    plain.load_state_dict(weights)
     return skip.eval(), plain.eval(), alphas_cumprod
 
 
-def test_skip_prediction_is_the_signal_share_of_the_input_plus_the_noise_share_of_the_network():
-    skip, plain, alphas_cumprod = _pair(text_dim=8, hand_tokens=True, frames_per_token=2)
-    hands, text = torch.randn(3, 10, 30, 9), torch.randn(3, 8)
-    steps = torch.tensor([0, 500, 999])
-    network = plain(hands, steps, text=text)
-    a = alphas_cumprod[steps][:, None, None, None]
-    expected = a.sqrt() * hands + (1 - a).sqrt() * network
-    torch.testing.assert_close(skip(hands, steps, text=text), expected)
-    # Hand-computed ends: at t = 0 (ᾱ = 0.99996 on the cosine schedule) the input passes almost
-    # unchanged; at t = 999 (ᾱ ≈ 0) the prediction is the network's alone.
-    out = skip(hands, steps, text=text)
-    assert (out[0] - hands[0]).abs().max() < 0.01 * (1 + network[0].abs().max())
-    torch.testing.assert_close(out[2], network[2], atol=1e-3, rtol=0)
+def test_the_path_starts_at_zero_so_training_starts_from_the_network_alone():
+    skip, plain, _ = _pair(text_dim=8, hand_tokens=True, frames_per_token=2, output_smoothing=3)
+    assert skip.skip_decoder.weight.abs().max() == 0
+    hands, text, steps = torch.randn(2, 10, 30, 9), torch.randn(2, 8), torch.tensor([0, 700])
+    torch.testing.assert_close(skip(hands, steps, text=text), plain(hands, steps, text=text))
+
+
+def test_the_path_decodes_each_hand_frames_embedding_scaled_by_the_signal_share():
+    skip, plain, alphas_cumprod = _pair(text_dim=8, hand_tokens=True)
+    with torch.no_grad():
+        skip.skip_decoder.weight.normal_()
+    hands, text, steps = torch.randn(3, 5, 30, 9), torch.randn(3, 8), torch.tensor([0, 500, 999])
+    added = skip(hands, steps, text=text) - plain(hands, steps, text=text)
+    embedding, decoder = skip.input_embedding, skip.skip_decoder.weight
+    for b, t in enumerate(steps):
+        for frame in range(5):
+            for hand in (slice(0, 15), slice(15, 30)):  # one token per hand and frame
+                token = hands[b, frame, hand].reshape(-1)
+                passed = decoder @ (embedding.weight @ token + embedding.bias)
+                expected = alphas_cumprod[t].sqrt() * passed.reshape(15, 9)
+                torch.testing.assert_close(added[b, frame, hand], expected, atol=2e-5, rtol=1e-4)
+    assert added[2].abs().max() < 1e-3 * added[0].abs().max()  # ᾱ ≈ 0 at t = 999
 
 
 def test_a_single_timestep_serves_the_whole_batch():
     skip, _, _ = _pair(body_joints=22)
+    with torch.no_grad():
+        skip.skip_decoder.weight.normal_()
     hands, body = torch.randn(2, 6, 30, 9), torch.randn(2, 6, 22, 9)
     together = skip(hands, torch.tensor([100]), body=body)
     one = skip(hands[1:], torch.tensor([100]), body=body[1:])
     torch.testing.assert_close(together[1:], one)
 
 
-def test_refusals_name_what_to_change():
-    with pytest.raises(ValueError, match="set output_smoothing to 0"):
-        DenoiserConfig(skip_connection=True, output_smoothing=3)
+def test_a_denoiser_with_the_path_refuses_to_be_built_without_the_schedule():
     with pytest.raises(ValueError, match="pass alphas_cumprod"):
         HandDenoiser(DenoiserConfig(skip_connection=True, **TINY))
 
@@ -59,4 +70,5 @@ def test_a_saved_model_with_skip_connections_loads_with_its_schedule(tmp_path, t
     torch.testing.assert_close(
         text_denoiser.alphas_cumprod, model.config.diffusion.alphas_cumprod()
     )
-    assert "alphas_cumprod" not in text_denoiser.state_dict()
+    state = text_denoiser.state_dict()
+    assert "alphas_cumprod" not in state and "skip_decoder.weight" in state
