@@ -201,6 +201,23 @@ def test_make_gallery_renders_one_row_per_prompt(
     assert (width, height) == (5 * 300, round(len(script.PROMPTS) * 435 + 25))
 
 
+def test_make_before_after_renders_one_row_per_model(
+    load_script, capsys, tiny_model_writer, tmp_path
+) -> None:
+    before = tiny_model_writer(tmp_path / "before", seed=1)
+    after = tiny_model_writer(tmp_path / "after", seed=2)
+    out = tmp_path / "strip.png"
+    load_script("make_before_after").main(
+        [
+            "--before", str(before), "--after", str(after), "--out", str(out), "--frames", "3",
+            "--body", str(REPO_ROOT / "examples" / "body.npz"), "--num-steps", "2",
+        ]
+    )  # fmt: skip
+    assert capsys.readouterr().out.strip() == f"wrote {out}"
+    # Cells of 3 x 4 inches, a 0.35-inch title over each row and a 0.25-inch footer, at 100 dpi.
+    assert Image.open(out).size == (3 * 300, 2 * 435 + 25)
+
+
 def test_train_evaluator_saves_a_loadable_evaluator_and_its_scores(
     load_script, capsys, tiny_synthetic, tmp_path
 ) -> None:
