@@ -18,12 +18,15 @@
 # that holds the centroid of the hand's motion energy, and a timing head learns that tenth given
 # the text (stage1.timing_loss). The exported model takes each hand's most likely tenth
 # (timing_temperature: 0); stage two trains the blender on drawn tenths (stage2.timing_temperature).
+# Both denoisers add a skip connection to their x0 prediction (skip_connection): sqrt(ᾱ_t) times a
+# linear decoding of the noisy tokens' own input embedding, so that at low noise the detail of the
+# input can pass through what the network's width cannot carry through its layers.
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
 model:
-  body_denoiser: {body_joints: 22, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  body_denoiser: {body_joints: 22, skip_connection: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, skip_connection: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}

@@ -1,7 +1,7 @@
-# The default recipe without timing bins: the recipe of the model the shipped one replaced
-# (docs/results.md, "previous model" rows). The experiments run on that recipe start from this
+# The default recipe without timing bins or skip connections: the recipe of the model before the
+# one the shipped model replaced. The experiments run on that recipe start from this
 # file, so that each still trains what its notes measured (docs/notes/experiments.md).
-base: ../default.yaml
+base: default_without_skip.yaml
 model:
   text_denoiser: {timing_bins: 0, timing_temperature: 1.0}
 stage1:
