@@ -113,6 +113,13 @@ class DenoiserConfig:
     noise the path carries (a raw ``sqrt(ᾱ_t) x_t`` path would leave the noise of every input
     direction the embedding drops in every sample). The network needs the schedule's ᾱ
     (``HandDenoiser(config, alphas_cumprod)``)."""
+    skip_detail_scale: float | None = None
+    """With ``skip_connection``, the path's gate: None gives ``sqrt(ᾱ_t)``; a value s0 gives
+    Wiener's gate for a detail of deviation s, ``s² sqrt(ᾱ_t) / (s² ᾱ_t + 1 - ᾱ_t)`` (the
+    posterior mean's share of ``x_t`` for a Gaussian detail of variance s² under noise of variance
+    ``(1 - ᾱ_t) / ᾱ_t``), with one s per hand joint and feature, learned and started at s0. At
+    s = 1 the two gates are equal; a smaller s closes the path where the noise outgrows the
+    detail, so that passing the input costs nothing at high noise."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -148,6 +155,17 @@ class DenoiserConfig:
                 f"got hand_text_layers={self.hand_text_layers}."
             )
         check_timing_temperature(self.timing_temperature)
+        if self.skip_detail_scale is not None:
+            if not self.skip_connection:
+                raise ValueError(
+                    "skip_detail_scale sets the skip connection's gate: it needs "
+                    "skip_connection: true."
+                )
+            if not self.skip_detail_scale > 0:
+                raise ValueError(
+                    f"skip_detail_scale (the starting deviation of the detail the skip "
+                    f"connection passes) must be positive, got {self.skip_detail_scale}."
+                )
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
@@ -238,6 +256,11 @@ class HandDenoiser(nn.Module):
         if config.skip_connection:
             self.skip_decoder = nn.Linear(config.latent_dim, hand_width, bias=False)
             nn.init.zeros_(self.skip_decoder.weight)
+            if config.skip_detail_scale is not None:
+                start = math.log(config.skip_detail_scale)
+                self.skip_log_scale = nn.Parameter(
+                    torch.full((config.hand_joints, config.feature_dim), start)
+                )
 
     @property
     def tokens_per_patch(self) -> int:
@@ -356,8 +379,17 @@ class HandDenoiser(nn.Module):
         if self.config.skip_connection:
             alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
             passed = self.skip_decoder(rearrange(embedded, "b n h d -> b (n h) d"))
-            output = output + alpha_bar.sqrt() * self._frames(passed, frames)
+            output = output + self._skip_gate(alpha_bar) * self._frames(passed, frames)
         return output
+
+    def _skip_gate(self, alpha_bar: torch.Tensor) -> torch.Tensor:
+        """Return the skip connection's gate at ``alpha_bar`` ``(batch, 1, 1, 1)``: ``sqrt(ᾱ)``,
+        or Wiener's ``s² sqrt(ᾱ) / (s² ᾱ + 1 - ᾱ)`` ``(batch, 1, 30, 9)`` with
+        ``skip_detail_scale``."""
+        if self.config.skip_detail_scale is None:
+            return alpha_bar.sqrt()
+        detail = torch.exp(2 * self.skip_log_scale)
+        return detail * alpha_bar.sqrt() / (detail * alpha_bar + 1 - alpha_bar)
 
     def _frames(self, per_token: torch.Tensor, frames: int) -> torch.Tensor:
         """Return per-token outputs ``(batch, patches * hands, width)`` as frames

@@ -72,3 +72,56 @@ def test_a_saved_model_with_skip_connections_loads_with_its_schedule(tmp_path, t
     )
     state = text_denoiser.state_dict()
     assert "alphas_cumprod" not in state and "skip_decoder.weight" in state
+
+
+def test_the_wiener_gate_at_unit_scale_is_the_signal_share_and_closes_with_the_noise():
+    alphas_cumprod = DiffusionConfig().alphas_cumprod()
+    config = dict(text_dim=8, hand_tokens=True, skip_connection=True, **TINY)
+    torch.manual_seed(0)
+    signal = HandDenoiser(DenoiserConfig(**config), alphas_cumprod).eval()
+    wiener = HandDenoiser(DenoiserConfig(skip_detail_scale=1.0, **config), alphas_cumprod).eval()
+    wiener.load_state_dict(signal.state_dict(), strict=False)
+    with torch.no_grad():
+        signal.skip_decoder.weight.normal_()
+        wiener.skip_decoder.weight.copy_(signal.skip_decoder.weight)
+    hands, text, steps = torch.randn(3, 4, 30, 9), torch.randn(3, 8), torch.tensor([0, 300, 900])
+    torch.testing.assert_close(wiener(hands, steps, text=text), signal(hands, steps, text=text))
+
+    # s = 0.1 for one joint's features: the gate is s² sqrt(ᾱ) / (s² ᾱ + 1 - ᾱ), by hand.
+    with torch.no_grad():
+        wiener.skip_log_scale[4] = torch.log(torch.tensor(0.1))
+    plain_added = signal(hands, steps, text=text) - _without_path(signal, hands, steps, text)
+    added = wiener(hands, steps, text=text) - _without_path(signal, hands, steps, text)
+    for b, t in enumerate(steps.tolist()):
+        alpha_bar = float(alphas_cumprod[t])
+        gate = 0.01 * alpha_bar**0.5 / (0.01 * alpha_bar + 1 - alpha_bar)
+        expected = plain_added[b, :, 4] / alpha_bar**0.5 * gate
+        torch.testing.assert_close(added[b, :, 4], expected, atol=1e-5, rtol=1e-4)
+        torch.testing.assert_close(added[b, :, 5], plain_added[b, :, 5])
+    # At t = 300 (noise of deviation 0.6 against the detail's 0.1) the path is nearly shut.
+    assert added[1, :, 4].abs().max() < 0.05 * plain_added[1, :, 4].abs().max()
+
+
+def _without_path(denoiser, hands, steps, text):
+    """The denoiser's output with its skip decoding at zero."""
+    saved = denoiser.skip_decoder.weight.detach().clone()
+    with torch.no_grad():
+        denoiser.skip_decoder.weight.zero_()
+        output = denoiser(hands, steps, text=text)
+        denoiser.skip_decoder.weight.copy_(saved)
+    return output
+
+
+def test_the_detail_scale_is_learned_per_joint_and_feature_and_checked():
+    alphas_cumprod = DiffusionConfig().alphas_cumprod()
+    denoiser = HandDenoiser(
+        DenoiserConfig(skip_connection=True, skip_detail_scale=0.2, body_joints=22, **TINY),
+        alphas_cumprod,
+    )
+    assert denoiser.skip_log_scale.shape == (30, 9)
+    torch.testing.assert_close(denoiser.skip_log_scale.exp(), torch.full((30, 9), 0.2))
+    assert denoiser.skip_log_scale.requires_grad
+    with pytest.raises(ValueError, match="needs skip_connection"):
+        DenoiserConfig(skip_detail_scale=0.2, **TINY)
+    with pytest.raises(ValueError, match="must be positive"):
+        DenoiserConfig(skip_connection=True, skip_detail_scale=0.0, **TINY)
