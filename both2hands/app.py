@@ -230,6 +230,22 @@ class HandsApp:
             )
         return motion, None, path
 
+    def _when(self, left: float | None, right: float | None) -> dict[str, float] | None:
+        """Return the hands' told times as ``when``, or None where neither is told."""
+        when = {}
+        for hand, value in (("left", left), ("right", right)):
+            if value is None:
+                continue
+            if not 0.0 <= float(value) <= 1.0:
+                raise _fail(
+                    f"When the {hand} hand moves must be a fraction of the clip in [0, 1] (0: its "
+                    f"start, 1: its end), or empty for the model's choice; got {value}."
+                )
+            when[hand] = float(value)
+        if when and not self.pipe.model.config.text_denoiser.timing_bins:
+            raise _fail("This model has no timing bins: leave when the hands move empty.")
+        return when or None
+
     def _settings(
         self, num_samples: float, steps: float | None, guidance: float | None
     ) -> tuple[int, int | None, float | None]:
@@ -256,10 +272,14 @@ class HandsApp:
         sampler: str = "dpm",
         steps: float | None = 0,
         timing: str | None = None,
+        left_when: float | None = None,
+        right_when: float | None = None,
     ) -> tuple[str, list[str], _Result]:
         """Return the request's status line (its seconds and their parts), the downloads (an
         ``.npz`` and a ``.bvh`` per sample) and the result for the preview steps. ``timing``
-        is a key of ``TIMINGS`` (a model with timing bins), None the model's own setting.
+        is a key of ``TIMINGS`` (a model with timing bins), None the model's own setting;
+        ``left_when`` and ``right_when`` tell a hand when it moves, as a fraction of the clip
+        (``Both2HandsPipeline.__call__``'s ``when``; None: the model chooses).
 
         Raises:
             gr.Error: one line naming what was wrong with the input.
@@ -271,6 +291,7 @@ class HandsApp:
             raise _fail(f"Unknown sampler {sampler!r}; expected one of {', '.join(SAMPLERS)}.")
         if timing is not None and timing not in TIMINGS:
             raise _fail(f"Unknown timing {timing!r}; expected one of {', '.join(TIMINGS)}.")
+        when = self._when(left_when, right_when)
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             try:
@@ -288,6 +309,7 @@ class HandsApp:
                     guidance=guidance,
                     num_frames=frames,
                     timing_temperature=None if timing is None else TIMINGS[timing],
+                    when=when,
                 )
                 parts = {"body": loaded - clock, **result.timings}
                 downloads = self._write(result.motions, source, parts)
@@ -457,6 +479,17 @@ class HandsApp:
                             label="When the hands move (a model with timing bins)",
                             visible=timed,
                         )
+                        left_when, right_when = (
+                            gr.Number(
+                                value=None,
+                                minimum=0,
+                                maximum=1,
+                                label=f"The {hand} hand moves at (0: the clip's start, 1: its "
+                                "end; empty: the model's choice)",
+                                visible=timed,
+                            )
+                            for hand in ("left", "right")
+                        )
                     submit = gr.Button("Generate", variant="primary", elem_id="generate")
                 with gr.Column():
                     status = gr.Markdown(elem_id="status")
@@ -494,6 +527,8 @@ class HandsApp:
                     sampler,
                     steps,
                     timing,
+                    left_when,
+                    right_when,
                 ],
                 outputs=[status, downloads, result],
                 api_name="generate",

@@ -225,6 +225,7 @@ def generate_dataset(
     precision: str = "float32",
     show_progress: bool = False,
     timing_temperature: float | None = None,
+    when: Mapping[str, float | None] | None = None,
 ) -> DatasetSummary:
     """Return the summary of generating hands for every body file of ``body`` into ``out_dir``.
 
@@ -245,7 +246,7 @@ def generate_dataset(
         output_format: ``"npz"`` or ``"bvh"``; None: the input's own (``npz``).
         files_per_batch: files whose windows are sampled together (memory grows with it).
         up_axis, rig_map, sampler, num_steps, guidance, body_branch, precision,
-            timing_temperature: as for ``load_motion`` and ``Both2HandsPipeline.__call__``.
+            timing_temperature, when: as for ``load_motion`` and ``Both2HandsPipeline.__call__``.
         show_progress: a progress bar over this process's files, with frames/s.
 
     Raises:
@@ -254,7 +255,13 @@ def generate_dataset(
     from accelerate import PartialState
     from accelerate.utils import gather_object
 
-    from both2hands.config import check_guidance, check_precision, check_timing_temperature
+    from both2hands.config import (
+        HAND_NAMES,
+        check_guidance,
+        check_precision,
+        check_timing_temperature,
+        check_when,
+    )
 
     clock = time.perf_counter()
     if text is not None and not text.strip():
@@ -273,6 +280,7 @@ def generate_dataset(
         check_guidance(guidance)
     if timing_temperature is not None:
         check_timing_temperature(timing_temperature)
+    told = check_when(when)
     root, paths = find_bodies(body)
     out_dir = Path(out_dir)
     _check_output_folder(body, root, paths, out_dir)
@@ -305,6 +313,8 @@ def generate_dataset(
     }
     if timing_temperature is not None:  # only where set: folders started before still resume
         settings["timing_temperature"] = timing_temperature
+    if told is not None:  # the same: only where set
+        settings["when"] = {h: f for h, f in zip(HAND_NAMES, told, strict=True) if f is not None}
     _check_settings(out_dir, settings)
     if state.is_main_process:
         _start_output_folder(out_dir, settings)
@@ -324,6 +334,7 @@ def generate_dataset(
         body_branch=body_branch,
         precision=precision,
         timing_temperature=timing_temperature,
+        when=told,
     )
     local = _Tally()
     from tqdm.auto import tqdm

@@ -17,7 +17,7 @@ import math
 import reprlib
 import types
 import typing
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Any, Literal, TypeVar
 
@@ -361,6 +361,46 @@ def check_timing_temperature(value: float, name: str = "timing_temperature") -> 
             f"{name} must be a number in [0, {MAX_TIMING_TEMPERATURE:g}] (0: each hand's most "
             f"likely timing, 1: drawn from the timing head), got {value}."
         )
+
+
+HAND_NAMES = ("left", "right")
+"""The hands in the order of every ``(left, right)`` pair."""
+
+
+def check_when(
+    when: Mapping[str, float | None] | Sequence[float | None] | None, name: str = "when"
+) -> tuple[float | None, float | None] | None:
+    """Return ``when`` as ``(left, right)``: each hand's activity time as a fraction of the clip
+    in [0, 1], or None for a hand whose timing the model chooses; None for both.
+
+    ``when`` is ``{"left": 0.2}`` (hands left out are the model's), a pair, or None. Raise
+    ``ValueError`` naming ``name`` for anything else.
+    """
+    if when is None:
+        return None
+    if isinstance(when, Mapping):
+        unknown = sorted(set(when) - set(HAND_NAMES))
+        if unknown:
+            raise ValueError(
+                f"{name} names hands left and right, got {', '.join(map(repr, unknown))}."
+            )
+        pair = tuple(when.get(hand) for hand in HAND_NAMES)
+    elif isinstance(when, Sequence) and not isinstance(when, str) and len(when) == 2:
+        pair = tuple(when)
+    else:
+        raise ValueError(
+            f"{name} must be a mapping such as {{'right': 0.3}} or a (left, right) pair, got "
+            f"{when!r}."
+        )
+    for hand, value in zip(HAND_NAMES, pair, strict=True):
+        if value is not None and not (
+            isinstance(value, int | float) and not isinstance(value, bool) and 0.0 <= value <= 1.0
+        ):
+            raise ValueError(
+                f"{name} of the {hand} hand must be a fraction of the clip in [0, 1] (0: its "
+                f"start, 1: its end), got {value!r}."
+            )
+    return None if pair == (None, None) else (pair[0], pair[1])
 
 
 def check_positive(**values: float | None) -> None:

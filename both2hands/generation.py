@@ -28,7 +28,7 @@ import torch
 from torch import nn
 
 from both2hands.checkpoint import LoadedModel
-from both2hands.config import check_timing_temperature
+from both2hands.config import check_timing_temperature, check_when
 from both2hands.diffusion import MotionDiffusion
 from both2hands.geometry import NormalizationStats, Skeleton, hand_pose_from_global
 from both2hands.geometry.frames import CanonicalFrame, window_frames
@@ -67,10 +67,14 @@ class SamplingSettings:
     precision: str = "float32"
     show_progress: bool = False
     timing_temperature: float | None = None
+    when: tuple[float | None, float | None] | None = None
+    """Each hand's activity time ``(left, right)`` as a fraction of the clip (``check_when``;
+    None: chosen by the model)."""
 
     def __post_init__(self) -> None:
         if self.timing_temperature is not None:
             check_timing_temperature(self.timing_temperature)
+        object.__setattr__(self, "when", check_when(self.when))
 
 
 @dataclass(frozen=True)
@@ -233,6 +237,7 @@ def sample_normalized_branches(
         precision=settings.precision,
         noise=noise,
         timing_temperature=settings.timing_temperature,
+        when=settings.when,
     )
     projected = None
     if samples.hands_local is not None:
@@ -362,6 +367,11 @@ def generate_hands(
         raise ValueError(
             "timing_temperature (--timing-temperature) chooses each hand's timing in a model with "
             "timing bins; this model has none (its text_denoiser.timing_bins is 0)."
+        )
+    if settings.when is not None and not model.config.text_denoiser.timing_bins:
+        raise ValueError(
+            "when (--when) tells a hand's timing to a model with timing bins; this model has "
+            "none (its text_denoiser.timing_bins is 0)."
         )
     window = model.config.window
     own: dict[int, list[_Window]] = {}

@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
-from both2hands.config import check_guidance, check_precision
+from both2hands.config import check_guidance, check_precision, check_when
 from both2hands.diffusion import MotionDiffusion
 from both2hands.generation import HandRequest, SamplingSettings, generate_hands, local_hand_pose
 from both2hands.motion import Motion, load_motion, resample
@@ -215,6 +215,7 @@ class Both2HandsPipeline:
         body_branch: str | BodyBranch | None = "diffusion",
         precision: str = "float32",
         timing_temperature: float | None = None,
+        when: Mapping[str, float | None] | Sequence[float | None] | None = None,
     ) -> GenerationResult | list[GenerationResult]:
         """Return generated hands for a text and/or a body (lists give a list of results).
 
@@ -246,6 +247,11 @@ class Both2HandsPipeline:
                 timings across seeds), below or above 1 a sharper or flatter draw; None: the
                 model's own setting (the shipped model: 0). A model without timing bins refuses
                 it.
+            when: when a hand moves, told instead of chosen: ``{"right": 0.2}`` centres the right
+                hand's motion a fifth of the way into the clip (0: its start, 1: its end; each
+                window of the model's length for a longer body), ``{"left": 0.5, "right": 0.8}``
+                times both; a hand left out is timed by the model (``timing_temperature``). For a
+                model with timing bins; it is told the tenth of the clip that holds the time.
         """
         check_precision(precision)
         if isinstance(body_branch, str) and body_branch != "diffusion":
@@ -275,7 +281,14 @@ class Both2HandsPipeline:
                 f"Got {len(seeds)} seeds for {len(bodies)} conditions; pass one or equally many."
             )
         settings = SamplingSettings(
-            sampler, num_steps, guidance, blend_passes, precision, show_progress, timing_temperature
+            sampler,
+            num_steps,
+            guidance,
+            blend_passes,
+            precision,
+            show_progress,
+            timing_temperature,
+            check_when(when),
         )
         motions = [self._body_motion(b, num_frames) for b in bodies]
         results = self._generate(

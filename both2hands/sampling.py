@@ -8,6 +8,7 @@ decides what is fed to whom at each step. Everything here works in normalised fe
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -17,7 +18,7 @@ from both2hands.config import check_precision
 from both2hands.diffusion import MotionDiffusion
 from both2hands.models import CrossAttentionBlender, HandDenoiser
 
-__all__ = ["BranchSamples", "blend", "sample_branches"]
+__all__ = ["BranchSamples", "blend", "sample_branches", "told_timing"]
 
 
 @dataclass(frozen=True)
@@ -76,6 +77,7 @@ def sample_branches(
     precision: str = "float32",
     noise: dict[str, torch.Tensor] | None = None,
     timing_temperature: float | None = None,
+    when: tuple[float | None, float | None] | None = None,
 ) -> BranchSamples:
     """Return the clean samples of the body and/or text branch, stepped in one shared loop.
 
@@ -100,6 +102,10 @@ def sample_branches(
             bin, drawn once from its timing head (from ``generator``, after the initial noise)
             at this temperature and held over the steps (None: the denoiser's own
             ``timing_temperature``).
+        when: ``(left, right)``, each hand's activity time as a fraction of the window's real
+            frames, told instead of the drawn bin (``check_when``; None for a hand, or for both:
+            drawn). The bins are drawn all the same, so that a hand told its time leaves the
+            other's draw and the noise of later steps as they were.
         precision: ``"float32"``, or ``"bfloat16"`` to run the denoisers under autocast (their
             matrix products in bfloat16; the sampler's arithmetic stays float32). Faster on CPUs
             with bfloat16 instructions and on GPUs; results differ slightly from float32.
@@ -130,6 +136,7 @@ def sample_branches(
     }
     if text_denoiser is not None and text_denoiser.config.timing_bins:
         timing = text_denoiser.sample_timing(text, generator, timing_temperature)
+        timing = told_timing(timing, when, text_denoiser.config.timing_bins)
     timesteps = next(iter(samplers.values())).timesteps
     for timestep in tqdm(
         timesteps, desc=f"{sampler} sampling", disable=not show_progress, leave=False
@@ -142,6 +149,20 @@ def sample_branches(
                 clean = clean.clamp(-clamp, clamp)
             samples[name] = samplers[name].step(clean, timestep, samples[name], generator=generator)
     return BranchSamples(hands_body=samples.get("body"), hands_local=samples.get("text"))
+
+
+def told_timing(
+    timing: torch.Tensor, when: tuple[float | None, float | None] | None, bins: int
+) -> torch.Tensor:
+    """Return activity bins ``(batch, 2)`` with each hand that ``when`` times set to the bin
+    that holds its fraction (the last bin holds 1)."""
+    if when is None:
+        return timing
+    timing = timing.clone()
+    for hand, fraction in enumerate(when):
+        if fraction is not None:
+            timing[:, hand] = min(math.floor(fraction * bins), bins - 1)
+    return timing
 
 
 @torch.inference_mode()

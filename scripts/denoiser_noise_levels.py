@@ -10,7 +10,9 @@ the ground truth's bins (as training tells them). Printed per t: the mean absolu
 prediction over the real frames (features in standard scores), that of the noisy input itself
 scaled back (``x_t / sqrt(ᾱ_t)``, what passing the input through would give), and the text
 prediction's high-frequency content: its mean absolute second difference over the ground
-truth's. A denoiser that uses its input has an error that falls towards 0 as t does.
+truth's. A denoiser that uses its input has an error that falls towards 0 as t does. For a
+denoiser whose skip connection has Wiener's gate (``skip_detail_scale``), the learned detail
+deviations s are printed too.
 """
 
 from __future__ import annotations
@@ -99,7 +101,32 @@ def noise_levels(
                     "text_detail_ratio": second_difference(text_x0, real) / truth_detail,
                 }
             )
-    return {"checkpoint": str(checkpoint), "split": split, "clips": len(texts), "rows": rows}
+    scales = {
+        name: detail_scales(network)
+        for name, network in (("text", text_denoiser), ("body", body_denoiser))
+        if hasattr(network, "skip_log_scale")
+    }
+    return {
+        "checkpoint": str(checkpoint),
+        "split": split,
+        "clips": len(texts),
+        "rows": rows,
+        "detail_scales": scales,
+    }
+
+
+def detail_scales(denoiser: torch.nn.Module) -> dict[str, float]:
+    """Return the quartiles and extremes of a Wiener-gated skip connection's learned detail
+    deviations s (``skip_detail_scale``), one per hand joint and feature."""
+    values = denoiser.skip_log_scale.detach().exp().flatten()
+    quartiles = torch.quantile(values, torch.tensor([0.25, 0.5, 0.75]))
+    return {
+        "min": float(values.min()),
+        "q25": float(quartiles[0]),
+        "median": float(quartiles[1]),
+        "q75": float(quartiles[2]),
+        "max": float(values.max()),
+    }
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -122,6 +149,11 @@ def main(argv: list[str] | None = None) -> None:
         print(
             f"{row['timestep']:4d}  {row['alpha_bar']:.3f}   {row['text_error']:.4f}      "
             f"{row['body_error']:.4f}      {passed:>7}      {row['text_detail_ratio']:.3f}"
+        )
+    for name, scales in result["detail_scales"].items():
+        print(
+            f"{name} denoiser's learned detail deviations s (Wiener gate): "
+            + ", ".join(f"{key} {value:.3f}" for key, value in scales.items())
         )
     if args.out:
         args.out.write_text(json.dumps(result, indent=2) + "\n")

@@ -239,3 +239,15 @@ def test_the_timing_choice_reaches_the_model_and_bad_ones_are_refused(
         app.generate("wave", "still body", **request, timing="sometimes")
     assert _own_timing(0.0) == "most likely" and _own_timing(1.0) == "drawn"
     assert TIMINGS == {"most likely": 0.0, "drawn": 1.0}
+    app.generate("wave", "still body", **request, right_when=0.25)  # the 3rd tenth: bin 2
+    assert told[-1].tolist() == [[7, 2]] * 16
+    app.generate("wave", "still body", **request, left_when=1.0, right_when=0.0)
+    assert told[-1].tolist() == [[9, 0]] * 16
+    with pytest.raises(gr.Error, match=r"When the left hand moves must be a fraction of the clip"):
+        app.generate("wave", "still body", **request, left_when=1.5)
+
+
+def test_a_model_without_timing_bins_refuses_a_told_time(tiny_pipe, tmp_path) -> None:
+    app = HandsApp(tiny_pipe, tmp_path / "work", AppLimits())
+    with pytest.raises(gr.Error, match="This model has no timing bins"):
+        app.generate("wave", "still body", still_frames=20, steps=2, right_when=0.5)

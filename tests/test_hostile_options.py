@@ -33,6 +33,9 @@ GENERATE = [
     (["--timing-temperature", "-1"], "--timing-temperature"),
     (["--timing-temperature", "nan"], "--timing-temperature"),
     (["--timing-temperature", "1e30"], "--timing-temperature"),
+    (["--when", "right=2"], "--when"),
+    (["--when", "right=nan"], "--when"),
+    (["--when", "thumb=0.5"], "--when"),
 ]
 
 
@@ -129,4 +132,12 @@ def test_generate_refuses_a_timing_temperature_for_a_model_without_timing_bins(
     code = _generate(tiny_model_folder, tmp_path / "o.npz", "--text", "wave",
                      "--timing-temperature", "1")  # fmt: skip
     assert_refused(code, capsys.readouterr().err, "--timing-temperature", "timing_bins is 0")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_generate_refuses_when_for_a_model_without_timing_bins(
+    tiny_model_folder, tmp_path, capsys, assert_refused
+):
+    code = _generate(tiny_model_folder, tmp_path / "o.npz", "--text", "wave", "--when", "left=0.5")
+    assert_refused(code, capsys.readouterr().err, "--when", "timing_bins is 0")
     assert list(tmp_path.iterdir()) == []

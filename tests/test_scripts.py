@@ -320,7 +320,9 @@ def test_denoiser_noise_levels_prints_each_step_and_the_inputs_hand_computed_err
     load_script, capsys, tmp_path, tiny_synthetic, tiny_model_writer
 ) -> None:
     script = load_script("denoiser_noise_levels")
-    model = tiny_model_writer(tmp_path / "model", text_denoiser={"skip_connection": True})
+    model = tiny_model_writer(
+        tmp_path / "model", text_denoiser={"skip_connection": True, "skip_detail_scale": 0.25}
+    )
     out = tmp_path / "levels.json"
     argv = ["--checkpoint", str(model), "--data", str(tiny_synthetic), "--split", "test"]
     script.main([*argv, "--timesteps", "0", "500", "999", "--out", str(out)])
@@ -333,7 +335,41 @@ def test_denoiser_noise_levels_prints_each_step_and_the_inputs_hand_computed_err
     for row in rows[:2]:
         sigma = math.sqrt((1 - row["alpha_bar"]) / row["alpha_bar"])
         assert row["input_error"] == pytest.approx(sigma * math.sqrt(2 / math.pi), rel=0.02)
-    for line, row in zip(lines[2:], rows, strict=True):
+    for line, row in zip(lines[2:5], rows, strict=True):
         assert _numbers(line)[:4] == pytest.approx(
             [row["timestep"], row["alpha_bar"], row["text_error"], row["body_error"]], abs=5e-4
         )
+    # An untrained Wiener gate: every s is its start; the body denoiser has no such gate.
+    assert result["detail_scales"] == {
+        "text": pytest.approx(dict.fromkeys(("min", "q25", "median", "q75", "max"), 0.25))
+    }
+    assert lines[5].startswith("text denoiser's learned detail deviations s (Wiener gate): min")
+    assert len(lines) == 6
+
+
+def test_check_when_reports_each_told_tenth_against_what_the_hands_did(
+    load_script, capsys, tmp_path, tiny_synthetic, tiny_model_writer
+) -> None:
+    script = load_script("check_when")
+    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
+    model = tiny_model_writer(tmp_path / "model", text_denoiser={**reader, "timing_bins": 10})
+    out = tmp_path / "when.json"
+    script.main(["--checkpoint", str(model), "--data", str(tiny_synthetic), "--split", "test",
+                 "--clips", "12", "--fractions", "0.05", "1.0", "--out", str(out)])  # fmt: skip
+    lines = capsys.readouterr().out.splitlines()
+    report = json.loads(out.read_text())
+    assert report["bins"] == 10 and [row["bin"] for row in report["told"].values()] == [0, 9]
+    hands = report["own_timing"]["hands"]
+    assert hands > 0 and len(report["ground_truth_bins"]) == hands
+    assert lines[0].endswith(f"{hands} moving hands of the first 12 clips, seed 0")
+    for line, (fraction, row) in zip(lines[3:5], report["told"].items(), strict=True):
+        distance = np.abs(np.array(row["measured_bins"]) - row["bin"])
+        assert row["mean_distance"] == pytest.approx(distance.mean(), abs=1e-3)
+        assert row["within_one"] == pytest.approx((distance <= 1).mean(), abs=1e-3)
+        assert line.startswith(f"when={fraction}") and _numbers(line)[-2:] == pytest.approx(
+            [row["mean_distance"], row["within_one"]], abs=0.01
+        )
+    # The measure is training's: a hand that changes once, at frame 29 of 40, is in tenth 7.
+    pose = np.zeros((40, 30, 3), dtype=np.float32)
+    pose[30:, 15:] = 0.5
+    assert script.hand_bin(pose, 1, 10) == 7 and script.hand_bin(pose, 0, 10) == 5

@@ -56,6 +56,18 @@ def add_timing_temperature(parser: argparse.ArgumentParser) -> None:
     )
 
 
+def add_when(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument(
+        "--when",
+        action="append",
+        default=None,
+        metavar="HAND=FRACTION",
+        help="for a model with timing bins (the shipped one): when a hand moves, as a fraction "
+        "of the clip, e.g. --when right=0.2 (early) or --when left=0.5 --when right=0.8; a hand "
+        "not named is timed by the model",
+    )
+
+
 def add_checkpoint(parser: argparse.ArgumentParser) -> None:
     parser.add_argument(
         "--checkpoint", type=Path, default=None, help="model folder (default: the shipped model)"

@@ -14,6 +14,7 @@ from both2hands.cli.common import (
     add_precision,
     add_smplh_model,
     add_timing_temperature,
+    add_when,
     check_smplh_model,
     resolve_device,
     smplh_mesh,
@@ -78,6 +79,7 @@ def register(commands: argparse._SubParsersAction) -> None:
     generate.add_argument("--device", choices=("auto", "cpu", "cuda"), default="auto")
     add_precision(generate)
     add_timing_temperature(generate)
+    add_when(generate)
     generate.add_argument(
         "--frames",
         type=int,
@@ -153,11 +155,13 @@ def _check_numbers(args: argparse.Namespace) -> None:
         check_seed,
         check_text_option,
         check_timing_temperature_option,
+        when_option,
     )
 
     check_text_option(args.text)
     check_guidance_option(args.guidance)
     check_timing_temperature_option(args.timing_temperature)
+    args.when = when_option(args.when)
     check_seed(args.seed)
     check_count(args.steps, "--steps")
     check_count(args.frames, "--frames", high=MAX_FRAMES)
@@ -253,6 +257,7 @@ def run(args: argparse.Namespace) -> int | None:
             body_branch=body_branch,
             precision=args.precision,
             timing_temperature=args.timing_temperature,
+            when=args.when,
         )
     except TextTooLongError as error:
         raise CommandError(

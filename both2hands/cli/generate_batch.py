@@ -67,6 +67,7 @@ def _check_args(args: argparse.Namespace) -> None:
         check_seed,
         check_text_option,
         check_timing_temperature_option,
+        when_option,
     )
 
     single_file = ("--render", "--bvh", "--gltf", "--frames")
@@ -85,6 +86,7 @@ def _check_args(args: argparse.Namespace) -> None:
         raise CommandError("--text is empty; describe the hands, e.g. --text 'make a fist'.")
     check_guidance_option(args.guidance)
     check_timing_temperature_option(args.timing_temperature)
+    args.when = when_option(args.when)
     check_seed(args.seed)
     check_count(args.steps, "--steps")
     check_count(args.num_samples, "--num-samples", high=MAX_SAMPLES)
@@ -133,6 +135,7 @@ def run(args: argparse.Namespace) -> int:
         precision=args.precision,
         show_progress=not args.quiet,
         timing_temperature=args.timing_temperature,
+        when=args.when,
     )
     if state.is_main_process:
         for line in summary.lines():

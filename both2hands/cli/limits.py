@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from both2hands.cli.common import CommandError
-from both2hands.config import MAX_GUIDANCE, check_timing_temperature
+from both2hands.config import HAND_NAMES, MAX_GUIDANCE, check_timing_temperature
 
 __all__ = [
     "MAX_FRAMES",
@@ -20,6 +20,7 @@ __all__ = [
     "check_seed",
     "check_text_option",
     "check_timing_temperature_option",
+    "when_option",
 ]
 
 MAX_SEED = 2**63 - 1
@@ -68,6 +69,35 @@ def check_timing_temperature_option(
             check_timing_temperature(value, flag)
         except ValueError as error:
             raise CommandError(str(error)) from None
+
+
+def when_option(values: list[str] | None, flag: str = "--when") -> dict[str, float] | None:
+    """Return ``--when HAND=FRACTION`` options as ``{hand: fraction}`` (None when not given);
+    raise ``CommandError`` for a malformed one, an unknown or repeated hand, or a fraction
+    outside [0, 1]."""
+    if not values:
+        return None
+    when: dict[str, float] = {}
+    for value in values:
+        hand, equals, number = value.partition("=")
+        hand = hand.strip().lower()
+        try:
+            fraction = float(number)
+        except ValueError:
+            fraction = None
+        if not equals or fraction is None or hand not in HAND_NAMES:
+            raise CommandError(
+                f"{flag} {value!r}: expected HAND=FRACTION with HAND left or right and FRACTION "
+                "a number in [0, 1], e.g. --when right=0.2."
+            )
+        if not 0.0 <= fraction <= 1.0:
+            raise CommandError(
+                f"{flag} {value}: FRACTION must be in [0, 1] (0: the clip's start, 1: its end)."
+            )
+        if hand in when:
+            raise CommandError(f"{flag} names the {hand} hand twice; give each hand once.")
+        when[hand] = fraction
+    return when
 
 
 def check_text_option(value: str | None, flag: str = "--text") -> None:

@@ -120,6 +120,10 @@ class DenoiserConfig:
     ``(1 - ᾱ_t) / ᾱ_t``), with one s per hand joint and feature, learned and started at s0. At
     s = 1 the two gates are equal; a smaller s closes the path where the noise outgrows the
     detail, so that passing the input costs nothing at high noise."""
+    skip_smoothed: bool = False
+    """With ``skip_connection`` and ``output_smoothing``: add the path before the temporal
+    layer, so that it smooths the decoding as it smooths the network's output (False: after
+    it)."""
     latent_dim: int = 512
     num_layers: int = 4
     num_heads: int = 4
@@ -166,6 +170,12 @@ class DenoiserConfig:
                     f"skip_detail_scale (the starting deviation of the detail the skip "
                     f"connection passes) must be positive, got {self.skip_detail_scale}."
                 )
+        if self.skip_smoothed and not (self.skip_connection and self.output_smoothing):
+            raise ValueError(
+                "skip_smoothed adds the skip connection before the temporal layer: it needs "
+                f"skip_connection: true and output_smoothing > 0, got skip_connection="
+                f"{self.skip_connection}, output_smoothing={self.output_smoothing}."
+            )
         if self.output_smoothing and self.output_smoothing % 2 == 0:
             raise ValueError(
                 f"output_smoothing must be 0 or an odd kernel size, got {self.output_smoothing}."
@@ -374,13 +384,23 @@ class HandDenoiser(nn.Module):
         else:
             hidden = self.transformer(sequence, src_key_padding_mask=mask)
         output = self._frames(self.output(hidden[:, 1:]), frames)
+        if self.config.skip_smoothed:
+            output = output + self._skip_path(embedded, timesteps, frames)
         if self.config.output_smoothing:
             output = self._smooth(output, padding_mask)
-        if self.config.skip_connection:
-            alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
-            passed = self.skip_decoder(rearrange(embedded, "b n h d -> b (n h) d"))
-            output = output + self._skip_gate(alpha_bar) * self._frames(passed, frames)
+        if self.config.skip_connection and not self.config.skip_smoothed:
+            output = output + self._skip_path(embedded, timesteps, frames)
         return output
+
+    def _skip_path(
+        self, embedded: torch.Tensor, timesteps: torch.Tensor, frames: int
+    ) -> torch.Tensor:
+        """Return the skip connection's term ``(batch, frames, 30, 9)``: the gated linear
+        decoding of the tokens' input embedding ``embedded`` ``(batch, patches, hands, latent)``."""
+        batch = embedded.shape[0]
+        alpha_bar = self.alphas_cumprod[timesteps.long().expand(batch)][:, None, None, None]
+        passed = self.skip_decoder(rearrange(embedded, "b n h d -> b (n h) d"))
+        return self._skip_gate(alpha_bar) * self._frames(passed, frames)
 
     def _skip_gate(self, alpha_bar: torch.Tensor) -> torch.Tensor:
         """Return the skip connection's gate at ``alpha_bar`` ``(batch, 1, 1, 1)``: ``sqrt(ᾱ)``,

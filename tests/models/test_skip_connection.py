@@ -125,3 +125,23 @@ def test_the_detail_scale_is_learned_per_joint_and_feature_and_checked():
         DenoiserConfig(skip_detail_scale=0.2, **TINY)
     with pytest.raises(ValueError, match="must be positive"):
         DenoiserConfig(skip_connection=True, skip_detail_scale=0.0, **TINY)
+
+
+def test_a_smoothed_path_passes_the_temporal_layer_with_the_network_output():
+    alphas_cumprod = DiffusionConfig().alphas_cumprod()
+    config = dict(text_dim=8, hand_tokens=True, output_smoothing=3, skip_connection=True, **TINY)
+    torch.manual_seed(0)
+    after = HandDenoiser(DenoiserConfig(**config), alphas_cumprod).eval()
+    before = HandDenoiser(DenoiserConfig(skip_smoothed=True, **config), alphas_cumprod).eval()
+    with torch.no_grad():
+        after.skip_decoder.weight.normal_()
+    before.load_state_dict(after.state_dict())
+    hands, text, steps = torch.randn(2, 9, 30, 9), torch.randn(2, 8), torch.tensor([0, 400])
+    plain = _without_path(after, hands, steps, text)
+    path = after(hands, steps, text=text) - plain  # the path added after the layer: unsmoothed
+    smoothed = before(hands, steps, text=text) - plain
+    torch.testing.assert_close(smoothed, before._smooth(path, None), atol=2e-5, rtol=1e-4)
+    # The layer (started as the binomial smoother) changes what the path adds.
+    assert not torch.allclose(smoothed, path, atol=1e-3)
+    with pytest.raises(ValueError, match="skip_smoothed adds the skip connection before"):
+        DenoiserConfig(skip_connection=True, skip_smoothed=True, **TINY)

@@ -269,3 +269,93 @@ def test_the_protocol_and_batch_generation_check_the_timing_temperature(tmp_path
     with pytest.raises(ValueError, match=r"timing_temperature must be a number in \[0, 100\]"):
         generate_dataset(None, tmp_path, tmp_path / "out", timing_temperature=101.0)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_call_tells_a_hand_when_it_moves_and_the_other_keeps_its_draw(
+    timed_pipeline, tiny_model_folder
+):
+    from both2hands.motion.demo import demo_motion
+    from both2hands.pipeline import Both2HandsPipeline
+
+    pipe, told = timed_pipeline
+    call = dict(text="wave", body=demo_motion(30), num_samples=20, sampler="ddim", num_steps=2)
+    drawn = pipe(**call, timing_temperature=1.0)
+    bins = told[-1].clone()
+    early = pipe(**call, timing_temperature=1.0, when={"right": 0.25})  # the 3rd tenth: bin 2
+    assert (told[-1][:, 1] == 2).all()
+    torch.testing.assert_close(told[-1][:, 0], bins[:, 0])  # the left hand's draw is kept
+    assert not np.allclose(early.hand_pose, drawn.hand_pose)
+    pipe(**call, when=(0.0, 1.0))  # the ends: the first and the last tenth
+    assert told[-1].tolist() == [[0, 9]] * 20
+    # Told the bins it would draw, the call gives the hands it gives untold.
+    own = pipe(**call)  # temperature 0: bin 7 for both
+    np.testing.assert_array_equal(pipe(**call, when={"left": 0.75, "right": 0.71}).hand_pose,
+                                  own.hand_pose)  # fmt: skip
+    for bad, match in (
+        ({"middle": 0.5}, "names hands left and right, got 'middle'"),
+        ({"left": 1.5}, r"left hand must be a fraction of the clip in \[0, 1\]"),
+        ({"right": float("nan")}, r"right hand must be a fraction"),
+        ((0.5,), r"a \(left, right\) pair"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            pipe(**call, when=bad)
+    untimed = Both2HandsPipeline.from_pretrained(tiny_model_folder)
+    with pytest.raises(ValueError, match="when .--when. tells a hand's timing"):
+        untimed(**call, when={"left": 0.5})
+
+
+def test_the_when_option_is_parsed_and_checked():
+    from both2hands.cli.common import CommandError
+    from both2hands.cli.limits import when_option
+
+    assert when_option(None) is None
+    assert when_option(["right=0.2"]) == {"right": 0.2}
+    assert when_option(["Left=0", "right=1"]) == {"left": 0.0, "right": 1.0}
+    for bad, match in (
+        (["right"], "expected HAND=FRACTION"),
+        (["thumb=0.5"], "expected HAND=FRACTION"),
+        (["right=soon"], "expected HAND=FRACTION"),
+        (["right=0.2", "right=0.3"], "names the right hand twice"),
+        (["left=-0.1"], r"--when left=-0.1: FRACTION must be in \[0, 1\]"),
+        (["left=nan"], r"--when left=nan: FRACTION must be in \[0, 1\]"),
+    ):
+        with pytest.raises(CommandError, match=match):
+            when_option(bad)
+
+
+def test_generate_and_batch_tell_the_when_option(tmp_path, tiny_model_writer):
+    from both2hands.batch import file_seed, generate_dataset
+    from both2hands.cli import main as both2hands_main
+    from both2hands.motion import save_amass
+    from both2hands.motion.demo import demo_motion
+    from both2hands.pipeline import Both2HandsPipeline
+
+    reader = dict(text_tokens=12, hand_tokens=True, frames_per_token=2, hand_text_layers=1)
+    folder = tiny_model_writer(tmp_path / "model", text_denoiser={**reader, "timing_bins": 10})
+    body = tmp_path / "bodies" / "body.npz"
+    body.parent.mkdir()
+    save_amass(body, demo_motion(30))
+    out = tmp_path / "o.npz"
+    common = ["--text", "wave", "--steps", "2", "--checkpoint", str(folder), "--quiet"]
+    assert both2hands_main(["generate", "--body", str(body), "--out", str(out), *common,
+                            "--when", "right=0.9"]) == 0  # fmt: skip
+    pipe = Both2HandsPipeline.from_pretrained(folder)
+    told = pipe(text="wave", body=str(body), num_steps=2, when={"right": 0.9})
+    untold = pipe(text="wave", body=str(body), num_steps=2, when={"right": 0.1})
+    written = np.load(out)["poses"][:, 66:156]
+    np.testing.assert_allclose(written, told.hand_pose[0], atol=1e-5)
+    assert not np.allclose(written, untold.hand_pose[0], atol=1e-3)
+
+    batch = tmp_path / "batch"
+    assert both2hands_main(["generate", "--body", str(body.parent), "--out", str(batch), *common,
+                            "--when", "right=0.9"]) == 0  # fmt: skip
+    seed = file_seed(0, "body.npz")
+    expected = pipe(text="wave", body=str(body), num_steps=2, seed=seed, when={"right": 0.9})
+    np.testing.assert_allclose(
+        np.load(batch / "body.npz")["poses"][:, 66:156], expected.hand_pose[0], atol=1e-5
+    )
+    with pytest.raises(ValueError, match="generated with when=.*resume with the same settings"):
+        generate_dataset(pipe, body.parent, batch, text="wave", num_steps=2, when={"right": 0.1})
+    with pytest.raises(ValueError, match=r"left hand must be a fraction of the clip"):
+        generate_dataset(None, body.parent, tmp_path / "none", when={"left": 2.0})
+    assert not (tmp_path / "none").exists()
