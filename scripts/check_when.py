@@ -24,9 +24,10 @@ import torch
 
 from both2hands.config import HAND_NAMES
 from both2hands.evaluation.gate import gesture_requests
+from both2hands.evaluation.provenance import provenance
 from both2hands.models.denoiser import activity_bins
 from both2hands.motion.synthetic.store import read_split
-from both2hands.pipeline import Both2HandsPipeline
+from both2hands.pipeline import DEFAULT_MODEL_PATH, Both2HandsPipeline
 
 
 def hand_bin(hand_pose: np.ndarray, hand: int, bins: int) -> int:
@@ -131,6 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
     report = check_when(pipe, args.data, args.split, args.clips, args.fractions, args.seed)
+    report["provenance"] = provenance(model=args.checkpoint or DEFAULT_MODEL_PATH, data=args.data)
     print(format_report(report))
     if args.out is not None:
         args.out.parent.mkdir(parents=True, exist_ok=True)

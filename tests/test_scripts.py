@@ -359,6 +359,7 @@ def test_check_when_reports_each_told_tenth_against_what_the_hands_did(
     lines = capsys.readouterr().out.splitlines()
     report = json.loads(out.read_text())
     assert report["bins"] == 10 and [row["bin"] for row in report["told"].values()] == [0, 9]
+    assert report["provenance"]["model"]["path"] == str(model)
     hands = report["own_timing"]["hands"]
     assert hands > 0 and len(report["ground_truth_bins"]) == hands
     assert lines[0].endswith(f"{hands} moving hands of the first 12 clips, seed 0")
