@@ -373,6 +373,10 @@ def generate_hands(
             "when (--when) tells a hand's timing to a model with timing bins; this model has "
             "none (its text_denoiser.timing_bins is 0)."
         )
+    if settings.when is not None and all(request.text is None for request in requests):
+        raise ValueError(
+            "when (--when) tells the text branch when a hand moves: give a text as well."
+        )
     window = model.config.window
     own: dict[int, list[_Window]] = {}
     for index, request in enumerate(requests):

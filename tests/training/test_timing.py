@@ -299,6 +299,8 @@ def test_a_call_tells_a_hand_when_it_moves_and_the_other_keeps_its_draw(
     ):
         with pytest.raises(ValueError, match=match):
             pipe(**call, when=bad)
+    with pytest.raises(ValueError, match="tells the text branch when a hand moves: give a text"):
+        pipe(body=demo_motion(30), when={"left": 0.5}, sampler="ddim", num_steps=2)
     untimed = Both2HandsPipeline.from_pretrained(tiny_model_folder)
     with pytest.raises(ValueError, match="when .--when. tells a hand's timing"):
         untimed(**call, when={"left": 0.5})
