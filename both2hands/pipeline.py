@@ -26,6 +26,7 @@ from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_fol
 from both2hands.config import check_guidance, check_precision, check_when
 from both2hands.diffusion import MotionDiffusion
 from both2hands.generation import HandRequest, SamplingSettings, generate_hands, local_hand_pose
+from both2hands.geometry.joint_limits import limit_hand_pose
 from both2hands.motion import Motion, load_motion, resample
 
 if TYPE_CHECKING:
@@ -114,6 +115,22 @@ def neutral_body(num_frames: int, fps: float = 30.0) -> Motion:
         fps=fps,
         source="<neutral body>",
     )
+
+
+def hands_at_rate(
+    generated: Motion, motion: Motion, joint_limits: Sequence[float] | None
+) -> np.ndarray:
+    """Return the hands ``(frames, 30, 3)`` of ``generated`` at ``motion``'s rate and length,
+    each joint within ``joint_limits`` (degrees; None: as they are).
+
+    Resampling interpolates each joint's rotation along the shortest arc, and between two
+    frames that bend a joint far in opposite directions that arc passes beyond either (two turns
+    of 100° about opposite axes meet at 180°), so the limits are applied again at the new rate.
+    """
+    if generated.fps == motion.fps and generated.num_frames == motion.num_frames:
+        return generated.hand_pose
+    resampled = resample(generated, motion.fps, num_frames=motion.num_frames).hand_pose
+    return limit_hand_pose(torch.from_numpy(resampled), joint_limits).numpy()
 
 
 class Both2HandsPipeline:
@@ -397,14 +414,12 @@ class Both2HandsPipeline:
         ).float()  # (samples, frames, 30, 3)
         outputs = []
         for sample in hand_pose.numpy().astype(np.float64):
-            generated = at_model_rate.with_hands(sample)
-            if generated.fps != motion.fps or generated.num_frames != motion.num_frames:
-                generated = resample(generated, motion.fps, num_frames=motion.num_frames)
+            generated = hands_at_rate(
+                at_model_rate.with_hands(sample), motion, self.model.config.joint_limits
+            )
             # Keep the input's own body, extras and metadata; only the hands are new.
             outputs.append(
-                replace(
-                    motion, hand_pose=generated.hand_pose, source=f"{motion.source} (generated)"
-                )
+                replace(motion, hand_pose=generated, source=f"{motion.source} (generated)")
             )
         return outputs
 

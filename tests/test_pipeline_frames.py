@@ -62,3 +62,26 @@ def test_output_keeps_the_input_frame(canonical_pipe):
     assert motion.up_axis == "z"
     np.testing.assert_array_equal(motion.root_orient, z_up.root_orient)
     np.testing.assert_array_equal(motion.root_translation, z_up.root_translation)
+
+
+def test_hands_resampled_to_the_inputs_rate_stay_within_the_joint_limits():
+    import numpy as np
+
+    from both2hands.motion import resample
+    from both2hands.motion.demo import demo_motion
+    from both2hands.pipeline import hands_at_rate
+
+    at_model_rate = demo_motion(8)  # 30 fps
+    hands = np.zeros((8, 30, 3))
+    hands[:, 4, 0] = np.radians(100.0) * np.array([1, -1] * 4)  # a joint bent back and forth
+    generated = at_model_rate.with_hands(hands)
+    target = resample(at_model_rate, 120.0)
+    angles = lambda pose: np.degrees(np.linalg.norm(pose, axis=-1))  # noqa: E731
+    # Between +100° and -100° about one axis the shortest arc passes 180°.
+    assert angles(hands_at_rate(generated, target, None)).max() > 170.0
+    limited = hands_at_rate(generated, target, [110.0] * 30)
+    assert limited.shape == (target.num_frames, 30, 3)
+    assert angles(limited).max() <= 110.0 + 1e-6
+    np.testing.assert_allclose(limited[::4][:, 5:], 0.0)  # other joints untouched
+    # At the model's own rate nothing is resampled or limited.
+    assert hands_at_rate(generated, at_model_rate, [50.0] * 30) is generated.hand_pose
