@@ -68,8 +68,8 @@ class SamplingSettings:
     show_progress: bool = False
     timing_temperature: float | None = None
     when: tuple[float | None, float | None] | None = None
-    """Each hand's activity time ``(left, right)`` as a fraction of the clip (``check_when``;
-    None: chosen by the model)."""
+    """Each hand's activity time ``(left, right)`` as a fraction of the clip (None: chosen by
+    the model); a mapping such as ``{"right": 0.2}`` is turned into the pair (``check_when``)."""
 
     def __post_init__(self) -> None:
         if self.timing_temperature is not None:

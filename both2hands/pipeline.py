@@ -23,7 +23,7 @@ import numpy as np
 import torch
 
 from both2hands.checkpoint import LoadedModel, load_model_folder, save_model_folder
-from both2hands.config import check_guidance, check_precision, check_when
+from both2hands.config import check_guidance, check_precision
 from both2hands.diffusion import MotionDiffusion
 from both2hands.generation import HandRequest, SamplingSettings, generate_hands, local_hand_pose
 from both2hands.geometry.joint_limits import limit_hand_pose
@@ -305,7 +305,7 @@ class Both2HandsPipeline:
             precision,
             show_progress,
             timing_temperature,
-            check_when(when),
+            when,
         )
         motions = [self._body_motion(b, num_frames) for b in bodies]
         results = self._generate(
