@@ -205,6 +205,26 @@ def sample_paths(path: Path, num_samples: int) -> list[Path]:
     return [path.with_name(f"{path.stem}_{i:03d}{path.suffix}") for i in range(num_samples)]
 
 
+def _check_when_texts(
+    pipe: Both2HandsPipeline, paths: list[str], texts: Mapping[str, str], text: str | None
+) -> None:
+    """Raise ``ValueError`` before any work when ``when`` cannot be followed on every file: the
+    model has no timing bins, or a file has no text (``when`` times the text branch's hands)."""
+    if not pipe.model.config.text_denoiser.timing_bins:
+        raise ValueError(
+            "when (--when) tells a hand's timing to a model with timing bins; this model has "
+            "none (its text_denoiser.timing_bins is 0)."
+        )
+    if text is None:
+        missing = [path for path in paths if path not in texts]
+        if missing:
+            raise ValueError(
+                f"when (--when) tells the text branch when a hand moves, and {len(missing)} "
+                f"body file(s) have no text, e.g. {missing[0]}: give --text, or a --texts entry "
+                "for every file."
+            )
+
+
 def generate_dataset(
     pipe: Both2HandsPipeline,
     body: str | Path,
@@ -287,6 +307,8 @@ def generate_dataset(
     if texts is not None and not isinstance(texts, Mapping):
         texts = read_texts(texts)
     texts = {Path(path).as_posix(): value for path, value in (texts or {}).items()}
+    if told is not None:
+        _check_when_texts(pipe, paths, texts, text)
     state = PartialState()
     unknown = sorted(set(texts) - set(paths))
     if unknown and state.is_main_process:

@@ -361,3 +361,18 @@ def test_generate_and_batch_tell_the_when_option(tmp_path, tiny_model_writer):
     with pytest.raises(ValueError, match=r"left hand must be a fraction of the clip"):
         generate_dataset(None, body.parent, tmp_path / "none", when={"left": 2.0})
     assert not (tmp_path / "none").exists()
+    # A folder with a file no text covers is refused before any work, naming that file.
+    save_amass(body.parent / "other.npz", demo_motion(30))
+    with pytest.raises(ValueError, match=r"1 body file\(s\) have no text, e.g. other.npz"):
+        generate_dataset(pipe, body.parent, tmp_path / "partly", texts={"body.npz": "wave"},
+                         num_steps=2, when={"right": 0.5})  # fmt: skip
+    code = both2hands_main(["generate", "--body", str(body.parent), "--out",
+                            str(tmp_path / "untexted"), "--steps", "2", "--checkpoint",
+                            str(folder), "--quiet", "--when", "left=0.5"])  # fmt: skip
+    assert code == 2
+    untimed = Both2HandsPipeline.from_pretrained(tiny_model_writer(tmp_path / "untimed"))
+    with pytest.raises(ValueError, match="this model has none"):
+        generate_dataset(untimed, body.parent, tmp_path / "untimed_out", text="wave",
+                         when={"right": 0.5})  # fmt: skip
+    for never in ("partly", "untexted", "untimed_out"):
+        assert not (tmp_path / never).exists()
