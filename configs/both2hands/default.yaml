@@ -18,22 +18,25 @@
 # that holds the centroid of the hand's motion energy, and a timing head learns that tenth given
 # the text (stage1.timing_loss). The exported model takes each hand's most likely tenth
 # (timing_temperature: 0); stage two trains the blender on drawn tenths (stage2.timing_temperature).
-# Both denoisers add a skip connection to their x0 prediction (skip_connection): sqrt(ᾱ_t) times a
-# linear decoding of the noisy tokens' own input embedding, so that at low noise the detail of the
-# input can pass through what the network's width cannot carry through its layers.
+# Both denoisers add a skip connection to their x0 prediction (skip_connection): a linear decoding
+# of the noisy tokens' own input embedding, so that at low noise the detail of the input can pass
+# through what the network's width cannot carry through its layers. The path is gated as Wiener's
+# filter would pass a detail of deviation s (skip_detail_scale: s learned per hand joint and
+# feature, from 0.3), shut where the noise outgrows it. The model samples without guidance
+# (guidance: 1); the blender trains on branch outputs sampled at guidance 2.5 (stage2.guidance).
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
 model:
-  body_denoiser: {body_joints: 22, skip_connection: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, skip_connection: true, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  body_denoiser: {body_joints: 22, skip_connection: true, skip_detail_scale: 0.3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, skip_connection: true, skip_detail_scale: 0.3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
   window: 300                   # 10 s at 30 fps: every benchmark clip in one window
   fps: 30.0
   frame: canonical              # each window Y-up, its first pelvis at the origin, facing +z
-  guidance: 2.5                 # classifier-free guidance when a call gives none (docs/results.md)
+  guidance: 1.0                 # classifier-free guidance when a call gives none: none (docs/results.md)
 data:
   source: data/synthetic        # bash scripts/train_default.sh writes it first
   train_split: train
@@ -58,7 +61,7 @@ stage2:
   inputs: sampled               # the blender trains on the frozen branches' DPM-Solver++ samples
   windows: 1024
   sampler: dpm
-  guidance: 2.5                 # the model's guidance: the blender trains on what it gets at inference
+  guidance: 2.5                 # stage two's samples: guided, as the models before this one sampled
   timing_temperature: 1.0       # stage two's samples draw each hand's timing from the head
 blend_loss:
   mode: ground_truth            # see docs/results.md for the comparison with the paper's loss
