@@ -250,7 +250,7 @@ class Both2HandsPipeline:
             sampler, num_steps: ``"dpm"`` (default, 20 steps), ``"ddim"`` (50) or ``"ddpm"``
                 (the paper's 1000 ancestral steps).
             guidance: classifier-free guidance scale of the text branch (1: none, the paper);
-                None: the model's ``config.guidance`` (the shipped model: 2.5).
+                None: the model's ``config.guidance`` (the shipped model: 1, none).
             blend_passes: blending passes (paper: 3).
             body_branch: ``"diffusion"`` (the model's body-to-hand denoiser, the paper), the
                 name of an installed body-branch plug-in (``"bilateral"``), a ``BodyBranch``, or

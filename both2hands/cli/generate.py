@@ -70,7 +70,7 @@ def register(commands: argparse._SubParsersAction) -> None:
         "--guidance",
         type=float,
         default=None,
-        help="text guidance scale (1: none, the paper; default: the model's, 2.5 for the shipped one)",
+        help="text guidance scale (1: none, the paper; default: the model's own)",
     )
     generate.add_argument(
         "--num-samples", type=int, default=1, help="samples to generate (default 1)"

@@ -36,7 +36,7 @@ model:
   window: 300                   # 10 s at 30 fps: every benchmark clip in one window
   fps: 30.0
   frame: canonical              # each window Y-up, its first pelvis at the origin, facing +z
-  guidance: 1.0                 # classifier-free guidance when a call gives none: none (docs/results.md)
+  guidance: 1.0                 # classifier-free guidance when a call gives none (1: none; docs/results.md)
 data:
   source: data/synthetic        # bash scripts/train_default.sh writes it first
   train_split: train
