@@ -210,11 +210,9 @@ def _check_when_texts(
 ) -> None:
     """Raise ``ValueError`` before any work when ``when`` cannot be followed on every file: the
     model has no timing bins, or a file has no text (``when`` times the text branch's hands)."""
-    if not pipe.model.config.text_denoiser.timing_bins:
-        raise ValueError(
-            "when (--when) tells a hand's timing to a model with timing bins; this model has "
-            "none (its text_denoiser.timing_bins is 0)."
-        )
+    from both2hands.generation import check_model_takes_when
+
+    check_model_takes_when(pipe.model)
     if text is None:
         missing = [path for path in paths if path not in texts]
         if missing:

@@ -338,6 +338,15 @@ def _sample_batch(
     return {row: hands.cpu() for row, hands in physical.items()}, frame
 
 
+def check_model_takes_when(model: LoadedModel) -> None:
+    """Raise ``ValueError`` unless ``model`` can be told when a hand moves (timing bins)."""
+    if not model.config.text_denoiser.timing_bins:
+        raise ValueError(
+            "when (--when) tells a hand's timing to a model with timing bins; this model has "
+            "none (its text_denoiser.timing_bins is 0)."
+        )
+
+
 def generate_hands(
     model: LoadedModel,
     requests: Sequence[HandRequest],
@@ -368,11 +377,8 @@ def generate_hands(
             "timing_temperature (--timing-temperature) chooses each hand's timing in a model with "
             "timing bins; this model has none (its text_denoiser.timing_bins is 0)."
         )
-    if settings.when is not None and not model.config.text_denoiser.timing_bins:
-        raise ValueError(
-            "when (--when) tells a hand's timing to a model with timing bins; this model has "
-            "none (its text_denoiser.timing_bins is 0)."
-        )
+    if settings.when is not None:
+        check_model_takes_when(model)
     if settings.when is not None and all(request.text is None for request in requests):
         raise ValueError(
             "when (--when) tells the text branch when a hand moves: give a text as well."
