@@ -47,7 +47,8 @@ def register(commands: argparse._SubParsersAction) -> None:
         default=None,
         metavar="RUN",
         help="start stage 2 from the stage-1 state of the run folder RUN (saved with --stop-after "
-        "its stage-1 steps); the recipe's stage-1 settings must equal RUN's, only the blender, "
+        "its stage-1 steps, or any later step: a finished run holds its stage 1 too); the "
+        "recipe's stage-1 settings must equal RUN's, only the blender, "
         "its loss, the stage-2 settings, sampling defaults, output and logging may differ. "
         "A run folder that holds a saved state resumes instead",
     )

@@ -87,13 +87,15 @@ def _may_change_on_resume(
 
 
 def check_init_from(source: str | Path, config: TrainConfig) -> int:
-    """Return the step at which ``source``'s saved state ends stage 1, after checking that a run
-    of ``config`` can start stage 2 from it.
+    """Return the step at which the run folder ``source``'s stage 1 ends, after checking that a
+    run of ``config`` can start stage 2 from it.
 
     ``source`` must be a run folder saved at the end of its stage 1 (``--stop-after`` its
-    ``stage1.steps``), trained with the same stage-1 recipe as ``config``: only the
-    ``STAGE2_FIELDS``, ``output_dir`` and logging may differ. Raises ``ConfigError`` naming the
-    folder and each differing stage-1 field.
+    ``stage1.steps``) or later: stage 2 changes neither the denoisers' EMA, which it loads into
+    them, nor their optimiser and schedule, so a finished run holds its stage 1 too. It must
+    have been trained with the same stage-1 recipe as ``config``: only the ``STAGE2_FIELDS``,
+    ``output_dir`` and logging may differ. Raises ``ConfigError`` naming the folder and each
+    differing stage-1 field.
     """
     source = Path(source)
     progress = read_progress(source)
@@ -104,11 +106,11 @@ def check_init_from(source: str | Path, config: TrainConfig) -> int:
         )
     saved = load_train_config(source / "config.yaml")
     step = int(progress["step"])
-    if step != saved.stage1.steps:
+    if step < saved.stage1.steps:
         raise ConfigError(
-            f"{source}/state is at step {step}, not at the end of its stage 1 (step "
-            f"{saved.stage1.steps}); save it there with `both2hands train --stop-after "
-            f"{saved.stage1.steps}`."
+            f"{source}/state is at step {step}, before the end of its stage 1 (step "
+            f"{saved.stage1.steps}); train it there with `both2hands train --stop-after "
+            f"{saved.stage1.steps}`, or to its end."
         )
     details = describe_changes(
         saved, config, lambda key: _in_sections(key, (*STAGE2_FIELDS, *_FREE)), ("there", "here")
@@ -119,7 +121,7 @@ def check_init_from(source: str | Path, config: TrainConfig) -> int:
             f"from it if the recipes differ only in {', '.join(STAGE2_FIELDS)}, output_dir and "
             "logging."
         )
-    return step
+    return saved.stage1.steps
 
 
 def _lr_schedule(
@@ -495,9 +497,10 @@ def train(
         show_progress: a progress bar with the loss and steps/s (main process only).
         stop_after: stop once this many steps are done in total (as if killed after the last
             checkpoint); used to test resuming and to save a stage-1 state.
-        init_from: a run folder saved at the end of stage 1 with the same stage-1 recipe
-            (``check_init_from``): a run that does not resume starts there instead of at step 0,
-            with the same result as training ``config`` from scratch.
+        init_from: a run folder saved at the end of stage 1 or later, with the same stage-1
+            recipe (``check_init_from``): a run that does not resume starts at the end of its
+            stage 1 instead of at step 0, with the same result as training ``config`` from
+            scratch.
     """
     output = Path(config.output_dir)
     if resume:

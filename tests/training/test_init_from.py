@@ -1,6 +1,7 @@
 """Stage 2 started from another run's stage 1 (``train(init_from=...)``, ``--init-from``), on the
 shipped recipes shrunk to tiny sizes: the default's stage 1, then each stage-2 ablation."""
 
+import shutil
 from dataclasses import replace
 from pathlib import Path
 
@@ -15,6 +16,7 @@ from both2hands.geometry.joint_limits import joint_limits_of
 from both2hands.motion.demo import demo_motion
 from both2hands.training import TrainConfig, train
 from both2hands.training.config import upgrade_recipe
+from both2hands.training.run import read_progress
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "both2hands"
 CLIPS = [demo_motion(60), demo_motion(45)]
@@ -93,7 +95,26 @@ def test_init_from_ends_as_training_the_ablation_from_scratch(stage1_run, tmp_pa
         torch.testing.assert_close(actual[key], expected[key], atol=0, rtol=0, msg=key)
 
 
-def test_init_from_refuses_another_stage1_recipe_or_a_run_not_at_its_end(stage1_run, tmp_path):
+def test_init_from_a_finished_run_ends_as_from_its_stage1(stage1_run, tmp_path):
+    # The default run trained to its end: stage 2 froze its denoisers and their EMA, so a variant
+    # started from the finished run has the same weights as one started from its stage-1 state.
+    finished = tmp_path / "finished"
+    shutil.copytree(stage1_run, finished)
+    train(tiny("default.yaml", finished), CLIPS, show_progress=False)
+    assert read_progress(finished)["step"] == tiny("default.yaml", finished).total_steps
+    ablation = "ablations/no_hand_projection.yaml"
+    quiet = {"show_progress": False}
+    from_stage1 = train(tiny(ablation, tmp_path / "a"), CLIPS, init_from=stage1_run, **quiet)
+    from_finished = train(tiny(ablation, tmp_path / "b"), CLIPS, init_from=finished, **quiet)
+    expected, actual = _weights(from_stage1), _weights(from_finished)
+    assert expected.keys() == actual.keys()
+    for key in expected:
+        torch.testing.assert_close(actual[key], expected[key], atol=0, rtol=0, msg=key)
+    log = (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()
+    assert len(log) == tiny(ablation, tmp_path / "b").total_steps  # the stage-1 lines only came
+
+
+def test_init_from_refuses_another_stage1_recipe_or_a_run_before_its_end(stage1_run, tmp_path):
     other = tiny("default.yaml", tmp_path / "lr", seed=1)
     with pytest.raises(ConfigError, match=r"another stage-1 recipe \(seed: 0 there, 1 here\)"):
         train(other, CLIPS, show_progress=False, init_from=stage1_run)
@@ -101,7 +122,7 @@ def test_init_from_refuses_another_stage1_recipe_or_a_run_not_at_its_end(stage1_
     short = tmp_path / "short"
     train(tiny("default.yaml", short), CLIPS, show_progress=False, stop_after=2)
     with pytest.raises(
-        ConfigError, match=r"at step 2, not at the end of its stage 1.*--stop-after 3"
+        ConfigError, match=r"at step 2, before the end of its stage 1.*--stop-after 3"
     ):
         train(tiny("default.yaml", tmp_path / "x"), CLIPS, show_progress=False, init_from=short)
     with pytest.raises(ConfigError, match="not a run folder with a saved state"):
