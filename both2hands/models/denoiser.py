@@ -93,6 +93,9 @@ class DenoiserConfig:
     """A linear head that predicts each hand's mean local features over the window from that
     hand's code alone (``summarize``), for an auxiliary stage-1 loss whose weight is a training
     option (``stage1.summary_loss`` of the recipe). Needs ``hand_text_layers``."""
+    summary_segments: int = 1
+    """Equal spans of each window's real frames the summary head predicts the mean of, in order
+    (1: the whole window), so that a hand's code must tell what it does first and what last."""
     timing_bins: int = 0
     """Spans of the window a hand's activity time is told in, with a timing head that predicts
     it from the hand's code (0: none). Needs ``hand_text_layers``; trained by
@@ -152,6 +155,11 @@ class DenoiserConfig:
             raise ValueError(
                 "summary_head reads the per-hand codes: it needs hand_text_layers > 0, got "
                 f"hand_text_layers={self.hand_text_layers}."
+            )
+        if self.summary_segments < 1 or (self.summary_segments > 1 and not self.summary_head):
+            raise ValueError(
+                "summary_segments must be 1, or more with summary_head, got "
+                f"summary_segments={self.summary_segments} (summary_head={self.summary_head})."
             )
         if self.timing_bins and not self.hand_text_layers:
             raise ValueError(
@@ -246,7 +254,9 @@ class HandDenoiser(nn.Module):
             self.hand_reader = nn.TransformerDecoder(reader_layer, config.hand_text_layers)
         if config.summary_head:
             joints_per_hand = config.hand_joints // 2
-            self.summary_head = nn.Linear(config.latent_dim, joints_per_hand * config.feature_dim)
+            self.summary_head = nn.Linear(
+                config.latent_dim, config.summary_segments * joints_per_hand * config.feature_dim
+            )
         if config.timing_bins:
             # Bin ``timing_bins`` is "timing unknown": what a caller that tells none gets, and
             # what training gives with the text's dropout probability; its tokens all get
@@ -445,14 +455,19 @@ class HandDenoiser(nn.Module):
         return rearrange(smoothed, "b (j f) t -> b t j f", j=joints, f=features)
 
     def summarize(self, text: torch.Tensor, drop_text: torch.Tensor | None = None) -> torch.Tensor:
-        """Return the summary head's prediction ``(batch, hand_joints, feature_dim)``: each hand's
-        mean local features over the window, read from its code alone (``summary_head``)."""
+        """Return the summary head's prediction ``(batch, summary_segments, hand_joints,
+        feature_dim)``: each hand's mean local features over each span of the window, read from
+        its code alone (``summary_head``)."""
         if not self.config.summary_head:
             raise ValueError("This denoiser has no summary head (summary_head is false).")
         _, words = self._split_text(text)
         memory, memory_mask = self._memory(words, drop_text)
-        summary = self.summary_head(self._hand_codes(memory, memory_mask))
-        return summary.reshape(text.shape[0], self.config.hand_joints, self.config.feature_dim)
+        summary = self.summary_head(self._hand_codes(memory, memory_mask))  # (batch, 2, S*j*f)
+        config = self.config
+        per_hand = summary.reshape(
+            text.shape[0], 2, config.summary_segments, config.hand_joints // 2, config.feature_dim
+        )
+        return rearrange(per_hand, "b h s j f -> b s (h j) f")
 
     def timing_logits(
         self, text: torch.Tensor, drop_text: torch.Tensor | None = None

@@ -269,10 +269,24 @@ def summary_l1(
     text_denoiser: HandDenoiser, batch: FeatureBatch, text: torch.Tensor, drop_text: torch.Tensor
 ) -> torch.Tensor:
     """Return the L1 error of the text denoiser's summary head against each window's mean local
-    hands over its real frames, on the samples whose text is not dropped (0 if all are)."""
-    valid = (~batch.padding).to(batch.hands_local.dtype)[:, :, None, None]
-    target = (batch.hands_local * valid).sum(1) / valid.sum(1).clamp_min(1.0)
-    error = (text_denoiser.summarize(text, drop_text) - target).abs().mean(dim=(1, 2))
+    hands over its real frames (over each of ``summary_segments`` equal spans of them, in order),
+    on the samples whose text is not dropped (0 if all are)."""
+    prediction = text_denoiser.summarize(text, drop_text)
+    segments = prediction.shape[1]
+    if segments == 1:
+        valid = (~batch.padding).to(batch.hands_local.dtype)[:, :, None, None]
+        target = (batch.hands_local * valid).sum(1) / valid.sum(1).clamp_min(1.0)
+        error = (prediction[:, 0] - target).abs().mean(dim=(1, 2))
+    else:
+        # Frame t of a window with n real frames (padding comes last) is in span t * S // n.
+        frames = batch.padding.shape[1]
+        lengths = (~batch.padding).sum(1).clamp_min(1)
+        span = torch.arange(frames, device=lengths.device)[None] * segments // lengths[:, None]
+        member = nn.functional.one_hot(span.clamp_max(segments - 1), segments)
+        member = member.to(batch.hands_local.dtype) * (~batch.padding)[:, :, None]
+        sums = torch.einsum("bts,btjf->bsjf", member, batch.hands_local)
+        target = sums / member.sum(1).clamp_min(1.0)[:, :, None, None]
+        error = (prediction - target).abs().mean(dim=(1, 2, 3))
     kept = (~drop_text).to(error.dtype)
     return (error * kept).sum() / kept.sum().clamp_min(1.0)
 

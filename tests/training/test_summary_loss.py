@@ -60,7 +60,38 @@ def test_summary_loss_trains_the_hand_reader_and_reads_each_hand_from_its_code(r
     with torch.no_grad():
         denoiser.hand_embedding[1] = denoiser.hand_embedding[0]
         summary = denoiser.eval().summarize(text)
-    torch.testing.assert_close(summary[:, :15], summary[:, 15:])
+    torch.testing.assert_close(summary[:, :, :15], summary[:, :, 15:])
+
+
+def test_summary_segments_are_the_means_of_equal_spans_of_the_real_frames_in_order(
+    reader_denoiser,
+):
+    denoiser = reader_denoiser(summary_head=True, summary_segments=2)
+    bias = torch.linspace(-1, 1, 2 * 15 * 9)  # per hand: span 0's 15 x 9, then span 1's
+    with torch.no_grad():
+        denoiser.summary_head.weight.zero_()
+        denoiser.summary_head.bias.copy_(bias)
+    batch, text = _batch(), denoiser.encode_text(ENCODER, TEXTS)
+    summary = denoiser.summarize(text)
+    assert summary.shape == (3, 2, 30, 9)
+    spans = bias.reshape(2, 15, 9)
+    torch.testing.assert_close(summary[0, 1, 15:], spans[1])  # the right hand's second span
+    prediction = torch.cat((spans, spans), dim=1)  # (2, 30, 9): both hands get the same bias
+    expected = []
+    # Window 0 has 6 real frames (spans 0-2, 3-5), window 1 has 4 (0-1, 2-3); 2 is dropped.
+    for row, cut, frames in ((0, 3, 6), (1, 2, 4)):
+        hands = batch.hands_local[row]
+        means = torch.stack((hands[:cut].mean(0), hands[cut:frames].mean(0)))
+        expected.append((prediction - means).abs().mean())
+    loss = summary_l1(denoiser, batch, text, torch.tensor([False, False, True]))
+    torch.testing.assert_close(loss, torch.stack(expected).mean(), atol=1e-6, rtol=1e-6)
+
+
+def test_summary_segments_need_the_summary_head():
+    with pytest.raises(ValueError, match="summary_segments must be 1, or more with summary_head"):
+        DenoiserConfig(text_dim=16, text_tokens=12, summary_segments=2)
+    with pytest.raises(ValueError, match="summary_segments must be 1"):
+        DenoiserConfig(text_dim=16, summary_segments=0)
 
 
 def test_summary_loss_needs_the_hand_reader():
