@@ -11,6 +11,11 @@ measures it (``activity_bins``: the tenth of the clip that holds the centroid of
 frame-to-frame change, here of its joint rotations), and printed beside the tenth it was told:
 the mean distance in tenths and the share within one tenth. The model's own timing is compared
 with the ground truth's tenth.
+
+A hand that never makes the motion asked for (a transition that holds its second shape on
+every frame) still has a centroid, wherever its small changes fall, so each row also gives the
+share of hands whose held sequence of shapes is the ground truth's (the gesture gate's
+sequence criterion, ``gate.score_request``), and the share within one tenth among those alone.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ import numpy as np
 import torch
 
 from both2hands.config import HAND_NAMES
-from both2hands.evaluation.gate import gesture_requests
+from both2hands.evaluation.gate import gesture_requests, score_request
 from both2hands.evaluation.provenance import provenance
 from both2hands.models.denoiser import activity_bins
 from both2hands.motion.synthetic.store import read_split
@@ -36,13 +41,20 @@ def hand_bin(hand_pose: np.ndarray, hand: int, bins: int) -> int:
     return int(activity_bins(rotations, bins)[0, hand])
 
 
-def _summary(measured: list[int], wanted: list[int]) -> dict:
-    distance = np.abs(np.asarray(measured) - np.asarray(wanted))
+def _summary(measured: tuple[list[int], list[bool]], wanted: list[int]) -> dict:
+    bins, made = measured
+    distance = np.abs(np.asarray(bins) - np.asarray(wanted))
+    made_mask = np.asarray(made, dtype=bool)
     return {
-        "hands": len(measured),
+        "hands": len(bins),
         "mean_distance": round(float(distance.mean()), 3),
         "within_one": round(float((distance <= 1).mean()), 3),
-        "measured_bins": [int(b) for b in measured],
+        "made_sequence": round(float(made_mask.mean()), 3),
+        "within_one_made": (
+            round(float((distance[made_mask] <= 1).mean()), 3) if made_mask.any() else None
+        ),
+        "measured_bins": [int(b) for b in bins],
+        "made": [bool(m) for m in made],
     }
 
 
@@ -68,10 +80,10 @@ def check_when(
     bodies = [motions[r.clip] for r in requests]
     truth = [hand_bin(motions[r.clip].hand_pose, r.hand, bins) for r in requests]
 
-    def measured(fraction: float | None) -> list[int]:
+    def measured(fraction: float | None) -> tuple[list[int], list[bool]]:
         """The activity bin of every request's hand, generated told ``fraction`` (None: not
-        told), one batched call per hand."""
-        found = [0] * len(requests)
+        told), and whether it held the ground truth's sequence; one batched call per hand."""
+        found, made = [0] * len(requests), [False] * len(requests)
         for hand, name in enumerate(HAND_NAMES):
             mine = [k for k, r in enumerate(requests) if r.hand == hand]
             if not mine:
@@ -81,8 +93,10 @@ def check_when(
                 text=[texts[k] for k in mine], body=[bodies[k] for k in mine], seed=seed, when=when
             )
             for k, result in zip(mine, results, strict=True):
-                found[k] = hand_bin(result.hand_pose[0], hand, bins)
-        return found
+                hand_pose = result.hand_pose[0].reshape(-1, 30, 3)
+                found[k] = hand_bin(hand_pose, hand, bins)
+                made[k] = score_request(hand_pose, requests[k]).sequence_matched
+        return found, made
 
     report = {
         "data": str(data),
@@ -105,18 +119,20 @@ def format_report(report: dict) -> str:
     lines = [
         f"{report['data']} {report['split']}: {report['own_timing']['hands']} moving hands of the "
         f"first {report['clips']} clips, seed {report['seed']}",
-        "timing                  | wanted tenth | mean distance (tenths) | within one tenth",
+        "timing                  | wanted tenth | mean distance (tenths) | within one tenth | "
+        "made the sequence | within one, of those",
     ]
-    own = report["own_timing"]
-    lines.append(
-        f"model's own            | ground truth | {own['mean_distance']:22.2f} | "
-        f"{own['within_one']:.2f}"
-    )
-    for fraction, row in report["told"].items():
-        lines.append(
-            f"when={fraction:<18} | {row['bin']:12d} | {row['mean_distance']:22.2f} | "
-            f"{row['within_one']:.2f}"
+
+    def tail(row: dict) -> str:
+        of_made = "—" if row["within_one_made"] is None else f"{row['within_one_made']:.2f}"
+        return (
+            f"{row['mean_distance']:22.2f} | {row['within_one']:16.2f} | "
+            f"{row['made_sequence']:17.2f} | {of_made}"
         )
+
+    lines.append(f"model's own            | ground truth | {tail(report['own_timing'])}")
+    for fraction, row in report["told"].items():
+        lines.append(f"when={fraction:<18} | {row['bin']:12d} | {tail(row)}")
     return "\n".join(lines)
 
 

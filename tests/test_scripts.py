@@ -367,8 +367,15 @@ def test_check_when_reports_each_told_tenth_against_what_the_hands_did(
         distance = np.abs(np.array(row["measured_bins"]) - row["bin"])
         assert row["mean_distance"] == pytest.approx(distance.mean(), abs=1e-3)
         assert row["within_one"] == pytest.approx((distance <= 1).mean(), abs=1e-3)
-        assert line.startswith(f"when={fraction}") and _numbers(line)[-2:] == pytest.approx(
-            [row["mean_distance"], row["within_one"]], abs=0.01
+        made = np.array(row["made"], dtype=bool)
+        assert len(made) == hands and row["made_sequence"] == pytest.approx(made.mean(), abs=1e-3)
+        if made.any():
+            assert row["within_one_made"] == pytest.approx((distance[made] <= 1).mean(), abs=1e-3)
+        else:
+            assert row["within_one_made"] is None and line.endswith("| —")
+        numbers = [row["mean_distance"], row["within_one"], row["made_sequence"]]
+        assert line.startswith(f"when={fraction}") and _numbers(line)[2:5] == pytest.approx(
+            numbers, abs=0.01
         )
     # The measure is training's: a hand that changes once, at frame 29 of 40, is in tenth 7.
     pose = np.zeros((40, 30, 3), dtype=np.float32)
