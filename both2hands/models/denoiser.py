@@ -96,6 +96,13 @@ class DenoiserConfig:
     summary_segments: int = 1
     """Equal spans of each window's real frames the summary head predicts the mean of, in order
     (1: the whole window), so that a hand's code must tell what it does first and what last."""
+    hand_code_spans: int = 1
+    """Equal spans of each window's real frames that get a code of their own from the per-hand
+    reader (1: none beyond the hand's code): each hand then reads the words once more per span,
+    and the code of a span is added to that hand's tokens in the span, so that what a text says
+    comes first can reach the first frames directly. With ``summary_head``, the head then
+    predicts each span's mean from that span's code (``summary_segments`` must equal it). Needs
+    ``hand_text_layers``."""
     timing_bins: int = 0
     """Spans of the window a hand's activity time is told in, with a timing head that predicts
     it from the hand's code (0: none). Needs ``hand_text_layers``; trained by
@@ -160,6 +167,18 @@ class DenoiserConfig:
             raise ValueError(
                 "summary_segments must be 1, or more with summary_head, got "
                 f"summary_segments={self.summary_segments} (summary_head={self.summary_head})."
+            )
+        if self.hand_code_spans < 1 or (self.hand_code_spans > 1 and not self.hand_text_layers):
+            raise ValueError(
+                "hand_code_spans must be 1, or more with hand_text_layers > 0, got "
+                f"hand_code_spans={self.hand_code_spans} (hand_text_layers={self.hand_text_layers})."
+            )
+        spans_summary = self.hand_code_spans > 1 and self.summary_head
+        if spans_summary and self.summary_segments != self.hand_code_spans:
+            raise ValueError(
+                "with hand_code_spans the summary head reads each span's code: "
+                f"summary_segments must equal it, got summary_segments={self.summary_segments} "
+                f"and hand_code_spans={self.hand_code_spans}."
             )
         if self.timing_bins and not self.hand_text_layers:
             raise ValueError(
@@ -254,8 +273,14 @@ class HandDenoiser(nn.Module):
             self.hand_reader = nn.TransformerDecoder(reader_layer, config.hand_text_layers)
         if config.summary_head:
             joints_per_hand = config.hand_joints // 2
+            # One span's mean from each span's code, or every span's from the hand's code.
+            outputs = 1 if config.hand_code_spans > 1 else config.summary_segments
             self.summary_head = nn.Linear(
-                config.latent_dim, config.summary_segments * joints_per_hand * config.feature_dim
+                config.latent_dim, outputs * joints_per_hand * config.feature_dim
+            )
+        if config.hand_code_spans > 1:
+            self.span_embedding = nn.Parameter(
+                torch.randn(config.hand_code_spans, config.latent_dim) * 0.5
             )
         if config.timing_bins:
             # Bin ``timing_bins`` is "timing unknown": what a caller that tells none gets, and
@@ -379,12 +404,15 @@ class HandDenoiser(nn.Module):
         memory = None
         if words is not None:
             memory, memory_mask = self._memory(words, drop_text)
-        hand_codes = None
+        hand_codes = span_codes = None
         if self.config.hand_text_layers:
-            hand_codes = self._hand_codes(memory, memory_mask)
+            hand_codes, span_codes = self._read_hands(memory, memory_mask)
         timing_codes = None
         if self.config.timing_bins:
             timing_codes = self._timing_codes(timing, tokens.shape[1], padding_mask, batch)
+        if span_codes is not None:
+            spans = self._span_tokens(span_codes, tokens.shape[1], padding_mask)
+            timing_codes = spans if timing_codes is None else timing_codes + spans
         embedded = self.input_embedding(tokens)
         sequence = self._sequence(prefix, embedded, hand_codes, timing_codes)
         if mask is not None:
@@ -462,7 +490,9 @@ class HandDenoiser(nn.Module):
             raise ValueError("This denoiser has no summary head (summary_head is false).")
         _, words = self._split_text(text)
         memory, memory_mask = self._memory(words, drop_text)
-        summary = self.summary_head(self._hand_codes(memory, memory_mask))  # (batch, 2, S*j*f)
+        hand_codes, span_codes = self._read_hands(memory, memory_mask)
+        # (batch, 2, S * j * f) from the hand's code, or (batch, 2, S, j * f) from the spans'.
+        summary = self.summary_head(hand_codes if span_codes is None else span_codes)
         config = self.config
         per_hand = summary.reshape(
             text.shape[0], 2, config.summary_segments, config.hand_joints // 2, config.feature_dim
@@ -535,8 +565,43 @@ class HandDenoiser(nn.Module):
 
     def _hand_codes(self, memory: torch.Tensor, memory_mask: torch.Tensor) -> torch.Tensor:
         """Return the per-hand reader's codes ``(batch, 2, latent)`` (left, right)."""
-        queries = self.hand_embedding.to(memory.dtype).expand(memory.shape[0], -1, -1)
-        return self._decode(self.hand_reader, queries, memory, None, memory_mask)
+        return self._read_hands(memory, memory_mask)[0]
+
+    def _read_hands(
+        self, memory: torch.Tensor, memory_mask: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor | None]:
+        """Return the per-hand reader's codes ``(batch, 2, latent)`` and, with
+        ``hand_code_spans``, its span codes ``(batch, 2, spans, latent)`` (else None), read in
+        one pass: the span queries are the hand's identity plus the span's."""
+        queries = self.hand_embedding.to(memory.dtype)
+        spans = self.config.hand_code_spans
+        if spans > 1:
+            span_queries = self.hand_embedding[:, None] + self.span_embedding[None]
+            queries = torch.cat((queries, span_queries.flatten(0, 1).to(memory.dtype)))
+        batch = memory.shape[0]
+        codes = self._decode(
+            self.hand_reader, queries.expand(batch, -1, -1), memory, None, memory_mask
+        )
+        if spans == 1:
+            return codes, None
+        return codes[:, :2], codes[:, 2:].reshape(batch, 2, spans, -1)
+
+    def _span_tokens(
+        self, span_codes: torch.Tensor, patches: int, padding_mask: torch.Tensor | None
+    ) -> torch.Tensor:
+        """Return each token's span code ``(batch, patches, 2, latent)``: patch i, which starts at
+        frame ``i * frames_per_token``, is in span ``start * spans // real frames`` (the last
+        span past the real frames)."""
+        batch, _, spans, _ = span_codes.shape
+        per_token = self.config.frames_per_token
+        device = span_codes.device
+        frames = torch.full((batch,), patches * per_token, device=device)
+        if padding_mask is not None:
+            frames = (~padding_mask).sum(1).clamp_min(1)
+        starts = torch.arange(patches, device=device) * per_token
+        span = (starts[None] * spans // frames[:, None]).clamp_max(spans - 1)  # (batch, patches)
+        index = span[:, None, :, None].expand(-1, 2, -1, span_codes.shape[-1])
+        return span_codes.gather(2, index).transpose(1, 2)
 
     def _memory(
         self, words: tuple[torch.Tensor, torch.Tensor], drop_text: torch.Tensor | None

@@ -1,0 +1,102 @@
+"""Span codes of the per-hand text reader (``DenoiserConfig.hand_code_spans``): which tokens get
+which span's code, what the summary head reads, and a tiny training run of the recipe."""
+
+from pathlib import Path
+
+import pytest
+import torch
+
+from both2hands.checkpoint import load_model_folder
+from both2hands.config import config_from_dict, merge_config_dicts, read_config_mapping
+from both2hands.models import DenoiserConfig
+from both2hands.motion.demo import demo_motion
+from both2hands.text import TinyClipTextEncoder
+from both2hands.training import TrainConfig, train
+from both2hands.training.config import upgrade_recipe
+
+ENCODER = TinyClipTextEncoder()
+TEXTS = ["make a fist then spread the fingers", "spread the fingers then make a fist"]
+RECIPE = Path(__file__).resolve().parents[2] / "configs/both2hands/experiments"
+
+
+def test_a_token_gets_the_code_of_the_span_its_first_frame_is_in(reader_denoiser):
+    denoiser = reader_denoiser(hand_code_spans=2)  # two frames a token
+    codes = torch.arange(2 * 2 * 2 * 3, dtype=torch.float32).reshape(
+        2, 2, 2, 3
+    )  # (b, hand, span, d)
+    padding = torch.zeros(2, 10, dtype=torch.bool)
+    padding[1, 6:] = True  # the second window has 6 real frames
+    tokens = denoiser._span_tokens(codes, 5, padding)  # tokens start at frames 0, 2, 4, 6, 8
+    assert tokens.shape == (2, 5, 2, 3)
+    # 10 real frames: start * 2 // 10 = 0 0 0 1 1; 6 real frames: 0 0 1 1 1 (the last span past
+    # the real frames).
+    for row, spans in ((0, [0, 0, 0, 1, 1]), (1, [0, 0, 1, 1, 1])):
+        for token, span in enumerate(spans):
+            torch.testing.assert_close(tokens[row, token], codes[row, :, span])
+
+
+def test_each_span_reads_the_words_and_the_summary_head_reads_each_spans_code(reader_denoiser):
+    denoiser = reader_denoiser(hand_code_spans=3, summary_head=True, summary_segments=3).eval()
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    summary = denoiser.summarize(text)
+    assert summary.shape == (2, 3, 30, 9)
+    assert not torch.allclose(summary[:, 0], summary[:, 1])  # another span, another code
+    # A dropped text leaves the spans nothing of the words: both texts give the same codes.
+    _, words = denoiser._split_text(text)
+    memory, mask = denoiser._memory(words, torch.tensor([True, True]))
+    hands, spans = denoiser._read_hands(memory, mask)
+    assert spans.shape == (2, 2, 3, 32)
+    torch.testing.assert_close(spans[0], spans[1])
+    torch.testing.assert_close(hands[0], hands[1])
+    # Equal span identities give equal span codes, so equal summaries.
+    with torch.no_grad():
+        denoiser.span_embedding[2] = denoiser.span_embedding[0]
+        again = denoiser.summarize(text)
+    torch.testing.assert_close(again[:, 2], again[:, 0])
+
+
+def test_the_forward_pass_adds_each_spans_code_to_its_tokens(reader_denoiser):
+    denoiser = reader_denoiser(hand_code_spans=2).eval()
+    text = denoiser.encode_text(ENCODER, TEXTS)
+    noisy, steps = torch.randn(2, 8, 30, 9), torch.tensor([10, 500])
+    before = denoiser(noisy, steps, text=text)
+    with torch.no_grad():  # another identity of the second span changes the prediction
+        denoiser.span_embedding[1] += 1.0
+    assert not torch.allclose(denoiser(noisy, steps, text=text), before)
+
+
+def test_span_codes_need_the_reader_and_match_the_summary_segments():
+    with pytest.raises(
+        ValueError, match="hand_code_spans must be 1, or more with hand_text_layers"
+    ):
+        DenoiserConfig(text_dim=16, text_tokens=12, hand_tokens=True, hand_code_spans=2)
+    reader = dict(text_dim=16, text_tokens=12, hand_tokens=True, hand_text_layers=1)
+    with pytest.raises(ValueError, match="summary_segments must equal it"):
+        DenoiserConfig(**reader, hand_code_spans=2, summary_head=True, summary_segments=1)
+    with pytest.raises(ValueError, match="hand_code_spans must be 1"):
+        DenoiserConfig(**reader, hand_code_spans=0)
+
+
+def test_the_span_code_recipe_trains_at_a_tiny_size(tmp_path):
+    sizes = {"latent_dim": 32, "num_layers": 1, "num_heads": 2, "ff_dim": 32}
+    data, _ = read_config_mapping(TrainConfig, RECIPE / "default_span_codes.yaml", upgrade_recipe)
+    tiny = {
+        "model": {
+            "body_denoiser": sizes,
+            "text_denoiser": {**sizes, "text_dim": 16, "text_tokens": 12},
+            "blender": sizes,
+            "text_encoder": {"name": "tiny-clip"},
+            "window": 30,
+        },
+        "data": {"stride": 15, "balance_gestures": 0.0},
+        "optim": {"batch_size": 4, "warmup_steps": 2},
+        "stage1": {"steps": 3},
+        "stage2": {"steps": 2, "windows": 3, "sampler": "ddim"},
+        "output_dir": str(tmp_path / "run"),
+    }
+    config = config_from_dict(TrainConfig, merge_config_dicts(TrainConfig, data, tiny))
+    assert config.model.text_denoiser.hand_code_spans == 4
+    model = train(config, [demo_motion(60), demo_motion(45)], show_progress=False)
+    loaded = load_model_folder(model)
+    assert loaded.config.text_denoiser.hand_code_spans == 4
+    assert loaded.networks["text_denoiser"].span_embedding.shape == (4, 32)
