@@ -7,12 +7,10 @@ import pytest
 import torch
 
 from both2hands.checkpoint import load_model_folder
-from both2hands.config import config_from_dict, merge_config_dicts, read_config_mapping
 from both2hands.models import DenoiserConfig
 from both2hands.motion.demo import demo_motion
 from both2hands.text import TinyClipTextEncoder
-from both2hands.training import TrainConfig, train
-from both2hands.training.config import upgrade_recipe
+from both2hands.training import train
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist then spread the fingers", "spread the fingers then make a fist"]
@@ -77,24 +75,8 @@ def test_span_codes_need_the_reader_and_match_the_summary_segments():
         DenoiserConfig(**reader, hand_code_spans=0)
 
 
-def test_the_span_code_recipe_trains_at_a_tiny_size(tmp_path):
-    sizes = {"latent_dim": 32, "num_layers": 1, "num_heads": 2, "ff_dim": 32}
-    data, _ = read_config_mapping(TrainConfig, RECIPE / "default_span_codes.yaml", upgrade_recipe)
-    tiny = {
-        "model": {
-            "body_denoiser": sizes,
-            "text_denoiser": {**sizes, "text_dim": 16, "text_tokens": 12},
-            "blender": sizes,
-            "text_encoder": {"name": "tiny-clip"},
-            "window": 30,
-        },
-        "data": {"stride": 15, "balance_gestures": 0.0},
-        "optim": {"batch_size": 4, "warmup_steps": 2},
-        "stage1": {"steps": 3},
-        "stage2": {"steps": 2, "windows": 3, "sampler": "ddim"},
-        "output_dir": str(tmp_path / "run"),
-    }
-    config = config_from_dict(TrainConfig, merge_config_dicts(TrainConfig, data, tiny))
+def test_the_span_code_recipe_trains_at_a_tiny_size(tmp_path, tiny_recipe):
+    config = tiny_recipe("experiments/default_span_codes.yaml", tmp_path / "run")
     assert config.model.text_denoiser.hand_code_spans == 4
     model = train(config, [demo_motion(60), demo_motion(45)], show_progress=False)
     loaded = load_model_folder(model)

@@ -11,39 +11,14 @@ from safetensors.torch import load_file
 
 from both2hands.checkpoint import load_model_folder
 from both2hands.cli import main
-from both2hands.config import ConfigError, config_from_dict, merge_config_dicts, read_config_mapping
+from both2hands.config import ConfigError
 from both2hands.geometry.joint_limits import joint_limits_of
 from both2hands.motion.demo import demo_motion
-from both2hands.training import TrainConfig, train
-from both2hands.training.config import upgrade_recipe
+from both2hands.training import train
 from both2hands.training.run import read_progress
 
 CONFIGS = Path(__file__).resolve().parents[2] / "configs" / "both2hands"
 CLIPS = [demo_motion(60), demo_motion(45)]
-STAGE1_STEPS = 3
-_SIZES = {"latent_dim": 32, "num_layers": 1, "num_heads": 2, "ff_dim": 32}
-TINY = {
-    "model": {
-        "body_denoiser": _SIZES,
-        "text_denoiser": {**_SIZES, "text_dim": 16, "text_tokens": 12},
-        "blender": _SIZES,
-        "text_encoder": {"name": "tiny-clip"},
-        "window": 30,
-    },
-    "data": {"stride": 15, "balance_gestures": 0.0},  # the demo clips have no gesture labels
-    "optim": {"batch_size": 4, "warmup_steps": 2},
-    "stage1": {"steps": STAGE1_STEPS},
-    "stage2": {"steps": 3, "windows": 3, "sampler": "ddim"},
-    "log_every": 1,
-    "checkpoint_every": 2,
-}
-
-
-def tiny(recipe: str, output: Path, **overrides) -> TrainConfig:
-    """Return the recipe ``configs/both2hands/<recipe>`` at tiny size, training into ``output``."""
-    data, _ = read_config_mapping(TrainConfig, CONFIGS / recipe, upgrade_recipe)
-    data = merge_config_dicts(TrainConfig, data, {**TINY, "output_dir": str(output)})
-    return replace(config_from_dict(TrainConfig, data), **overrides)
 
 
 def _weights(model_dir: Path) -> dict[str, torch.Tensor]:
@@ -55,18 +30,21 @@ def _weights(model_dir: Path) -> dict[str, torch.Tensor]:
 
 
 @pytest.fixture(scope="module")
-def stage1_run(tmp_path_factory) -> Path:
+def stage1_run(tmp_path_factory, tiny_recipe) -> Path:
     """Return a tiny default run saved at the end of its stage 1."""
     output = tmp_path_factory.mktemp("stage1") / "run"
-    train(tiny("default.yaml", output), CLIPS, show_progress=False, stop_after=STAGE1_STEPS)
+    config = tiny_recipe("default.yaml", output)
+    train(config, CLIPS, show_progress=False, stop_after=config.stage1.steps)
     return output
 
 
 @pytest.mark.parametrize(
     "ablation", sorted(path.name for path in (CONFIGS / "ablations").glob("*.yaml"))
 )
-def test_each_stage2_ablation_trains_from_the_default_stage1(stage1_run, tmp_path, ablation):
-    config = tiny(f"ablations/{ablation}", tmp_path / "run")
+def test_each_stage2_ablation_trains_from_the_default_stage1(
+    stage1_run, tmp_path, ablation, tiny_recipe
+):
+    config = tiny_recipe(f"ablations/{ablation}", tmp_path / "run")
     model_dir = train(config, CLIPS, show_progress=False, init_from=stage1_run)
     loaded = load_model_folder(model_dir)
     # The recipe's model, with the joint limits of its training clips filled in.
@@ -81,11 +59,13 @@ def test_each_stage2_ablation_trains_from_the_default_stage1(stage1_run, tmp_pat
     assert len(steps) == config.total_steps  # the stage-1 log came along
 
 
-def test_init_from_ends_as_training_the_ablation_from_scratch(stage1_run, tmp_path):
+def test_init_from_ends_as_training_the_ablation_from_scratch(stage1_run, tmp_path, tiny_recipe):
     # No hand projection: another blender (residual none), trained on the local hands. Its
     # blender starts from its own initialisation, not the default run's.
-    scratch = train(tiny("ablations/no_hand_projection.yaml", tmp_path / "scratch"), CLIPS, False)
-    branched = tiny("ablations/no_hand_projection.yaml", tmp_path / "branched")
+    scratch = train(
+        tiny_recipe("ablations/no_hand_projection.yaml", tmp_path / "scratch"), CLIPS, False
+    )
+    branched = tiny_recipe("ablations/no_hand_projection.yaml", tmp_path / "branched")
     train(branched, CLIPS, show_progress=False, init_from=stage1_run, stop_after=5)
     # Killed inside stage 2: the run resumes from its own state (init_from no longer applies).
     resumed = train(branched, CLIPS, show_progress=False, init_from=stage1_run)
@@ -95,38 +75,49 @@ def test_init_from_ends_as_training_the_ablation_from_scratch(stage1_run, tmp_pa
         torch.testing.assert_close(actual[key], expected[key], atol=0, rtol=0, msg=key)
 
 
-def test_init_from_a_finished_run_ends_as_from_its_stage1(stage1_run, tmp_path):
+def test_init_from_a_finished_run_ends_as_from_its_stage1(stage1_run, tmp_path, tiny_recipe):
     # The default run trained to its end: stage 2 froze its denoisers and their EMA, so a variant
     # started from the finished run has the same weights as one started from its stage-1 state.
     finished = tmp_path / "finished"
     shutil.copytree(stage1_run, finished)
-    train(tiny("default.yaml", finished), CLIPS, show_progress=False)
-    assert read_progress(finished)["step"] == tiny("default.yaml", finished).total_steps
+    train(tiny_recipe("default.yaml", finished), CLIPS, show_progress=False)
+    assert read_progress(finished)["step"] == tiny_recipe("default.yaml", finished).total_steps
     ablation = "ablations/no_hand_projection.yaml"
     quiet = {"show_progress": False}
-    from_stage1 = train(tiny(ablation, tmp_path / "a"), CLIPS, init_from=stage1_run, **quiet)
-    from_finished = train(tiny(ablation, tmp_path / "b"), CLIPS, init_from=finished, **quiet)
+    from_stage1 = train(tiny_recipe(ablation, tmp_path / "a"), CLIPS, init_from=stage1_run, **quiet)
+    from_finished = train(tiny_recipe(ablation, tmp_path / "b"), CLIPS, init_from=finished, **quiet)
     expected, actual = _weights(from_stage1), _weights(from_finished)
     assert expected.keys() == actual.keys()
     for key in expected:
         torch.testing.assert_close(actual[key], expected[key], atol=0, rtol=0, msg=key)
     log = (tmp_path / "b" / "metrics.jsonl").read_text().splitlines()
-    assert len(log) == tiny(ablation, tmp_path / "b").total_steps  # the stage-1 lines only came
+    assert (
+        len(log) == tiny_recipe(ablation, tmp_path / "b").total_steps
+    )  # the stage-1 lines only came
 
 
-def test_init_from_refuses_another_stage1_recipe_or_a_run_before_its_end(stage1_run, tmp_path):
-    other = tiny("default.yaml", tmp_path / "lr", seed=1)
+def test_init_from_refuses_another_stage1_recipe_or_a_run_before_its_end(
+    stage1_run, tmp_path, tiny_recipe
+):
+    other = tiny_recipe("default.yaml", tmp_path / "lr", seed=1)
     with pytest.raises(ConfigError, match=r"another stage-1 recipe \(seed: 0 there, 1 here\)"):
         train(other, CLIPS, show_progress=False, init_from=stage1_run)
     assert not (tmp_path / "lr").exists()  # refused before anything was written
     short = tmp_path / "short"
-    train(tiny("default.yaml", short), CLIPS, show_progress=False, stop_after=2)
+    train(tiny_recipe("default.yaml", short), CLIPS, show_progress=False, stop_after=2)
     with pytest.raises(
         ConfigError, match=r"at step 2, before the end of its stage 1.*--stop-after 3"
     ):
-        train(tiny("default.yaml", tmp_path / "x"), CLIPS, show_progress=False, init_from=short)
+        train(
+            tiny_recipe("default.yaml", tmp_path / "x"), CLIPS, show_progress=False, init_from=short
+        )
     with pytest.raises(ConfigError, match="not a run folder with a saved state"):
-        train(tiny("default.yaml", tmp_path / "y"), CLIPS, show_progress=False, init_from=tmp_path)
+        train(
+            tiny_recipe("default.yaml", tmp_path / "y"),
+            CLIPS,
+            show_progress=False,
+            init_from=tmp_path,
+        )
 
 
 def test_the_train_command_takes_init_from(tmp_path, capsys):
