@@ -103,6 +103,12 @@ class DenoiserConfig:
     comes first can reach the first frames directly. With ``summary_head``, the head then
     predicts each span's mean from that span's code (``summary_segments`` must equal it). Needs
     ``hand_text_layers``."""
+    hand_code_blend: bool = False
+    """With ``hand_code_spans``, give each token its span codes blended linearly between the
+    centres of the spans around the token's centre (a token before the first centre or after the
+    last gets that span's code alone), so that the code a hand's frames are told changes as
+    gradually as a motion does; off, each token gets the code of the span its first frame is in
+    and the code changes at once at a span's boundary."""
     timing_bins: int = 0
     """Spans of the window a hand's activity time is told in, with a timing head that predicts
     it from the hand's code (0: none). Needs ``hand_text_layers``; trained by
@@ -172,6 +178,11 @@ class DenoiserConfig:
             raise ValueError(
                 "hand_code_spans must be 1, or more with hand_text_layers > 0, got "
                 f"hand_code_spans={self.hand_code_spans} (hand_text_layers={self.hand_text_layers})."
+            )
+        if self.hand_code_blend and self.hand_code_spans < 2:
+            raise ValueError(
+                "hand_code_blend blends the span codes: it needs hand_code_spans > 1, got "
+                f"hand_code_spans={self.hand_code_spans}."
             )
         spans_summary = self.hand_code_spans > 1 and self.summary_head
         if spans_summary and self.summary_segments != self.hand_code_spans:
@@ -591,17 +602,33 @@ class HandDenoiser(nn.Module):
     ) -> torch.Tensor:
         """Return each token's span code ``(batch, patches, 2, latent)``: patch i, which starts at
         frame ``i * frames_per_token``, is in span ``start * spans // real frames`` (the last
-        span past the real frames)."""
-        batch, _, spans, _ = span_codes.shape
+        span past the real frames). With ``hand_code_blend``, the token's centre ``c`` (``start +
+        frames_per_token / 2``, frame f spanning the time ``[f, f + 1)``) sits at ``u = c * spans
+        / real frames - 0.5`` span centres, clamped to ``[0, spans - 1]``, and its code is the
+        codes of spans
+        ``floor(u)`` and ``floor(u) + 1`` weighted ``1 - frac(u)`` and ``frac(u)``."""
+        batch, _, spans, width = span_codes.shape
         per_token = self.config.frames_per_token
         device = span_codes.device
         frames = torch.full((batch,), patches * per_token, device=device)
         if padding_mask is not None:
             frames = (~padding_mask).sum(1).clamp_min(1)
         starts = torch.arange(patches, device=device) * per_token
-        span = (starts[None] * spans // frames[:, None]).clamp_max(spans - 1)  # (batch, patches)
-        index = span[:, None, :, None].expand(-1, 2, -1, span_codes.shape[-1])
-        return span_codes.gather(2, index).transpose(1, 2)
+
+        def codes_of(span: torch.Tensor) -> torch.Tensor:  # (batch, patches) -> (b, p, 2, d)
+            index = span[:, None, :, None].expand(-1, 2, -1, width)
+            return span_codes.gather(2, index).transpose(1, 2)
+
+        if not self.config.hand_code_blend:
+            span = (starts[None] * spans // frames[:, None]).clamp_max(spans - 1)
+            return codes_of(span)
+        centres = starts.to(span_codes.dtype) + per_token / 2
+        where = (centres[None] * spans / frames[:, None].to(span_codes.dtype) - 0.5).clamp(
+            0, spans - 1
+        )  # (batch, patches), in span centres
+        low = where.floor().long().clamp_max(spans - 2)
+        weight = (where - low.to(where.dtype))[..., None, None]
+        return (1 - weight) * codes_of(low) + weight * codes_of(low + 1)
 
     def _memory(
         self, words: tuple[torch.Tensor, torch.Tensor], drop_text: torch.Tensor | None

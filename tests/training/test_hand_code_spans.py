@@ -33,6 +33,33 @@ def test_a_token_gets_the_code_of_the_span_its_first_frame_is_in(reader_denoiser
             torch.testing.assert_close(tokens[row, token], codes[row, :, span])
 
 
+def test_blended_span_codes_change_between_the_span_centres(reader_denoiser):
+    denoiser = reader_denoiser(hand_code_spans=2, hand_code_blend=True)  # two frames a token
+    codes = torch.randn(2, 2, 2, 3)  # (b, hand, span, d)
+    padding = torch.zeros(2, 10, dtype=torch.bool)
+    padding[1, 6:] = True  # the second window has 6 real frames
+    tokens = denoiser._span_tokens(codes, 5, padding)  # tokens [0, 2), [2, 4), ..: centres 1, 3, ..
+    # 10 real frames, span centres at 2.5 and 7.5: u = c * 2 / 10 - 0.5 = -0.3, 0.1, 0.5, 0.9,
+    # 1.3, clamped to [0, 1]. 6 real frames, centres 1.5 and 4.5: u = -1/6, 1/2, 7/6, .., clamped.
+    for row, weights in ((0, [0, 0.1, 0.5, 0.9, 1]), (1, [0, 0.5, 1, 1, 1])):
+        for token, weight in enumerate(weights):
+            expected = (1 - weight) * codes[row, :, 0] + weight * codes[row, :, 1]
+            torch.testing.assert_close(tokens[row, token], expected)
+    # Four spans of 16 frames, one frame a token: u = (i + 0.5) / 4 - 0.5 for token i, so two
+    # tokens either side of the middle of two centres share their codes alike.
+    denoiser = reader_denoiser(
+        hand_code_spans=4, hand_code_blend=True, frames_per_token=1, hand_tokens=True
+    )
+    codes = torch.randn(1, 2, 4, 3)
+    tokens = denoiser._span_tokens(codes, 16, None)  # span centres at 2, 6, 10, 14
+    torch.testing.assert_close(tokens[0, 0], codes[0, :, 0])  # before the first centre
+    torch.testing.assert_close(tokens[0, 15], codes[0, :, 3])  # after the last
+    torch.testing.assert_close(tokens[0, 7] + tokens[0, 8], codes[0, :, 1] + codes[0, :, 2])
+    torch.testing.assert_close(tokens[0, 6], 0.875 * codes[0, :, 1] + 0.125 * codes[0, :, 2])
+    with pytest.raises(ValueError, match="hand_code_blend blends the span codes"):
+        reader_denoiser(hand_code_blend=True)
+
+
 def test_each_span_reads_the_words_and_the_summary_head_reads_each_spans_code(reader_denoiser):
     denoiser = reader_denoiser(hand_code_spans=3, summary_head=True, summary_segments=3).eval()
     text = denoiser.encode_text(ENCODER, TEXTS)
