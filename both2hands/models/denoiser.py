@@ -605,8 +605,8 @@ class HandDenoiser(nn.Module):
         span past the real frames). With ``hand_code_blend``, the token's centre ``c`` (``start +
         frames_per_token / 2``, frame f spanning the time ``[f, f + 1)``) sits at ``u = c * spans
         / real frames - 0.5`` span centres, clamped to ``[0, spans - 1]``, and its code is the
-        codes of spans
-        ``floor(u)`` and ``floor(u) + 1`` weighted ``1 - frac(u)`` and ``frac(u)``."""
+        codes of spans ``floor(u)`` and ``floor(u) + 1`` weighted ``1 - frac(u)`` and
+        ``frac(u)``."""
         batch, _, spans, width = span_codes.shape
         per_token = self.config.frames_per_token
         device = span_codes.device
