@@ -70,6 +70,15 @@ def register(commands: argparse._SubParsersAction) -> None:
         "(generated from the body alone): jerk, joint-angle range, MPJRE and L2 against the real "
         "hands, beside the flat-hand and mean-pose baselines (seed 0)",
     )
+    evaluate.add_argument(
+        "--real-seeds",
+        type=int,
+        default=1,
+        metavar="N",
+        help="with --real: draw the report with sampling seeds 0 to N-1 and add each seed's "
+        "pooled figures and their mean with its 95 %% interval; the table and the JSON's clips "
+        "stay seed 0's (default 1)",
+    )
     evaluate.add_argument("--sampler", choices=SAMPLERS, default=None)
     evaluate.add_argument(
         "--num-steps",
@@ -162,23 +171,33 @@ def _provenance(args: argparse.Namespace, files: list[str] | None = None) -> dic
 
 def _real(args: argparse.Namespace) -> None:
     from both2hands import Both2HandsPipeline
-    from both2hands.evaluation.real import format_real_report, real_motion_report
+    from both2hands.evaluation.real import (
+        format_real_report,
+        format_real_seeds,
+        real_motion_seeds,
+    )
 
     if args.gate or args.data is not None:
         raise CommandError("--real scores real files on their own; drop --gate and --data.")
     pipe = Both2HandsPipeline.from_pretrained(args.checkpoint)
-    report = real_motion_report(
+    reports, summary = real_motion_seeds(
         pipe,
         args.real,
+        range(args.real_seeds),
+        progress=args.real_seeds > 1,
         sampler=args.sampler or "dpm",
         num_steps=args.num_steps,
         guidance=args.guidance,
         precision=args.precision,
         timing_temperature=args.timing_temperature,
     )
-    print(format_real_report(report))
+    print(format_real_report(reports[0]))
+    figures = reports[0].to_dict()
+    if args.real_seeds > 1:
+        print(format_real_seeds(summary))
+        figures["seeds"] = summary.to_dict()
     if args.out is not None:
-        write_json(args.out, {**report.to_dict(), "provenance": _provenance(args, args.real)})
+        write_json(args.out, {**figures, "provenance": _provenance(args, args.real)})
 
 
 def _check_numbers(args: argparse.Namespace) -> None:
@@ -194,6 +213,7 @@ def _check_numbers(args: argparse.Namespace) -> None:
     check_timing_temperature_option(args.timing_temperature)
     check_seed(args.seed)
     check_count(args.max_clips, "--max-clips")
+    check_count(args.real_seeds, "--real-seeds")
     check_count(args.num_steps, "--num-steps")
     check_count(args.replications, "--replications")
     check_count(args.mm_replications, "--mm-replications", low=0)
@@ -207,6 +227,8 @@ def run(args: argparse.Namespace) -> None:
         raise CommandError("--resume is the protocol's; the gate and --real run in one go.")
     if args.real:
         return _real(args)
+    if args.real_seeds != 1:
+        raise CommandError("--real-seeds is --real's; add --real FILE ....")
     if args.data is None:
         raise CommandError(
             "--data: give the synthetic dataset folder (or --real FILE ... for real files)."

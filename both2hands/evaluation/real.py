@@ -30,6 +30,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from both2hands.evaluation.metrics import mean_ci95
 from both2hands.evaluation.motion_quality import jerk_ratio, mean_angular_acceleration
 from both2hands.evaluation.pose_metrics import hand_pose_l2, mpjre_degrees
 from both2hands.evaluation.references import mean_hand_pose, mean_pose_hands
@@ -42,10 +43,13 @@ __all__ = [
     "ClipReport",
     "HandFigures",
     "RealMotionReport",
+    "RealSeedsSummary",
     "format_real_report",
+    "format_real_seeds",
     "load_real_clips",
     "real_motion_figures",
     "real_motion_report",
+    "real_motion_seeds",
 ]
 
 REAL_ROWS = ("generated", "flat_hand", "mean_pose")
@@ -248,6 +252,82 @@ def real_motion_report(
     report.settings = settings
     report.seconds = round(time.perf_counter() - start, 1)
     return report
+
+
+@dataclass(frozen=True)
+class RealSeedsSummary:
+    """The generated row's pooled figures of one report per sampling seed, and their spread.
+
+    One seed draws one sample per clip, and on ten clips a few jumps decide the pooled jerk
+    ratio, so the report's figures vary from seed to seed; the mean over seeds with its Student-t
+    95 % half-width (``mean_ci95``, None for one seed) says how much.
+    """
+
+    seeds: list[int]
+    jerk_ratio: list[float]
+    max_angle_deg: list[float]
+    out_of_range: list[float]
+    jerk_ratio_mean: float
+    jerk_ratio_ci95: float | None
+    max_angle_deg_max: float
+
+    @classmethod
+    def from_reports(cls, reports: Sequence[RealMotionReport]) -> RealSeedsSummary:
+        if not reports:
+            raise ValueError("RealSeedsSummary needs at least one report.")
+        rows = [report.overall.rows["generated"] for report in reports]
+        jerk = [row.jerk_ratio for row in rows]
+        mean, half = mean_ci95(jerk)
+        return cls(
+            seeds=[int(report.settings["seed"]) for report in reports],
+            jerk_ratio=jerk,
+            max_angle_deg=[row.max_angle_deg for row in rows],
+            out_of_range=[row.out_of_range for row in rows],
+            jerk_ratio_mean=mean,
+            jerk_ratio_ci95=half,
+            max_angle_deg_max=max(row.max_angle_deg for row in rows),
+        )
+
+    def to_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def real_motion_seeds(
+    pipe, paths: Sequence[str | Path], seeds: Sequence[int], progress: bool = False, **settings
+) -> tuple[list[RealMotionReport], RealSeedsSummary]:
+    """Return ``real_motion_report`` of ``pipe`` on ``paths`` once per seed of ``seeds``, and
+    the summary of their generated rows. ``settings`` are ``real_motion_report``'s other
+    arguments; ``progress`` shows a bar over the seeds."""
+    from tqdm.auto import tqdm
+
+    seeds = list(seeds)
+    if not seeds:
+        raise ValueError("real_motion_seeds needs at least one seed.")
+    reports = [
+        real_motion_report(pipe, paths, seed=seed, **settings)
+        for seed in tqdm(seeds, desc="real-motion seeds", unit="seed", disable=not progress)
+    ]
+    return reports, RealSeedsSummary.from_reports(reports)
+
+
+def format_real_seeds(summary: RealSeedsSummary) -> str:
+    """Return the summary as a table: one line per seed, then the mean and the largest angle."""
+    lines = [f"{'seed':>6}{'jerk×':>8}{'max° g':>8}{'out':>8}"]
+    for seed, jerk, angle, out in zip(
+        summary.seeds,
+        summary.jerk_ratio,
+        summary.max_angle_deg,
+        summary.out_of_range,
+        strict=True,
+    ):
+        lines.append(f"{seed:>6d}{jerk:>8.2f}{angle:>8.1f}{out:>8.3f}")
+    half = "" if summary.jerk_ratio_ci95 is None else f" ± {summary.jerk_ratio_ci95:.2f}"
+    lines.append(
+        f"over {len(summary.seeds)} seeds: jerk× {summary.jerk_ratio_mean:.2f}{half} (mean, 95 % "
+        f"interval over seeds; range {min(summary.jerk_ratio):.2f}–{max(summary.jerk_ratio):.2f}); "
+        f"largest hand-joint angle {summary.max_angle_deg_max:.1f}°"
+    )
+    return "\n".join(lines)
 
 
 def _short(source: str, width: int) -> str:

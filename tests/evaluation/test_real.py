@@ -98,3 +98,55 @@ def test_cli_real_prints_and_writes_the_report(
     assert "ExampleDataset.p#2" in printed and "overall" in printed
     assert cli.main([*argv, "--data", str(tmp_path)]) == 2
     assert "drop --gate and --data" in capsys.readouterr().err
+
+
+def test_seeds_summary_of_hand_computed_reports(example_clips) -> None:
+    # The clips' own hands have the real jerk (ratio 1), the flat hand none (ratio 0).
+    own = real.real_motion_figures(example_clips, [c.hand_pose for c in example_clips])
+    flat = real.real_motion_figures(
+        example_clips, [np.zeros_like(c.hand_pose) for c in example_clips]
+    )
+    own.settings, flat.settings = {"seed": 0}, {"seed": 1}
+    summary = real.RealSeedsSummary.from_reports([own, flat])
+    assert summary.seeds == [0, 1]
+    assert summary.jerk_ratio == pytest.approx([1.0, 0.0])
+    assert summary.jerk_ratio_mean == pytest.approx(0.5)
+    # t(1) = 12.706; the spread of (1, 0) is √½, over √2 values: 12.706 / 2.
+    assert summary.jerk_ratio_ci95 == pytest.approx(12.7062 / 2, rel=1e-4)
+    assert summary.max_angle_deg_max == pytest.approx(own.overall.real_max_angle_deg)
+    assert summary.out_of_range == [0.0, flat.overall.rows["generated"].out_of_range]
+    assert "over 2 seeds: jerk× 0.50 ± 6.35" in real.format_real_seeds(summary)
+    with pytest.raises(ValueError, match="at least one"):
+        real.RealSeedsSummary.from_reports([])
+
+
+def test_seeds_are_reports_with_each_seed(tiny_model, both57m_example_path) -> None:
+    pipe = Both2HandsPipeline.from_pretrained(tiny_model)
+    paths = [f"{both57m_example_path}#2"]
+    reports, summary = real.real_motion_seeds(pipe, paths, [0, 3], num_steps=2)
+    alone = real.real_motion_report(pipe, paths, seed=3, num_steps=2)
+    assert [r.settings["seed"] for r in reports] == summary.seeds == [0, 3]
+    assert reports[1].overall.rows == alone.overall.rows
+    assert summary.jerk_ratio[1] == alone.overall.rows["generated"].jerk_ratio
+    assert summary.jerk_ratio[0] != summary.jerk_ratio[1]  # another seed, other hands
+
+
+def test_cli_real_seeds_adds_the_summary(
+    tiny_model, both57m_example_path, tmp_path, capsys
+) -> None:
+    from both2hands import cli
+
+    out = tmp_path / "real.json"
+    argv = ["evaluate", "--checkpoint", str(tiny_model), "--num-steps", "2"]
+    spec = f"{both57m_example_path}#2"
+    assert cli.main([*argv, "--real", spec, "--real-seeds", "2", "--out", str(out)]) == 0
+    assert "over 2 seeds" in capsys.readouterr().out
+    figures = json.loads(out.read_text())
+    assert figures["seeds"]["seeds"] == [0, 1] and figures["settings"]["seed"] == 0
+    assert (
+        figures["seeds"]["jerk_ratio"][0] == figures["overall"]["rows"]["generated"]["jerk_ratio"]
+    )
+    assert cli.main([*argv, "--real", spec, "--real-seeds", "0"]) == 2
+    assert "--real-seeds must be at least 1" in capsys.readouterr().err
+    assert cli.main([*argv, "--data", str(tmp_path), "--real-seeds", "2"]) == 2
+    assert "--real-seeds is --real's" in capsys.readouterr().err

@@ -1,8 +1,6 @@
 """Span codes of the per-hand text reader (``DenoiserConfig.hand_code_spans``): which tokens get
 which span's code, what the summary head reads, and a tiny training run of the recipe."""
 
-from pathlib import Path
-
 import pytest
 import torch
 
@@ -14,7 +12,6 @@ from both2hands.training import train
 
 ENCODER = TinyClipTextEncoder()
 TEXTS = ["make a fist then spread the fingers", "spread the fingers then make a fist"]
-RECIPE = Path(__file__).resolve().parents[2] / "configs/both2hands/experiments"
 
 
 def test_a_token_gets_the_code_of_the_span_its_first_frame_is_in(reader_denoiser):
