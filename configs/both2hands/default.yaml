@@ -24,12 +24,17 @@
 # filter would pass a detail of deviation s (skip_detail_scale: s learned per hand joint and
 # feature, from 0.3), shut where the noise outgrows it. The model samples without guidance
 # (guidance: 1); the blender trains on branch outputs sampled at guidance 2.5 (stage2.guidance).
+# Each hand's text reader gives a code per quarter of the window (hand_code_spans), blended
+# between the quarters' centres (hand_code_blend) and added to that hand's tokens, and the summary
+# head predicts each quarter's mean from its code (summary_segments), so that the first shape of
+# a transition reaches the first frames from the words; stage one's velocity and acceleration
+# terms are doubled so that such a transition is made at the data's speed.
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
 model:
   body_denoiser: {body_joints: 22, skip_connection: true, skip_detail_scale: 0.3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
-  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, skip_connection: true, skip_detail_scale: 0.3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
+  text_denoiser: {text_dim: 384, text_tokens: 64, hand_tokens: true, frames_per_token: 2, hand_text_layers: 2, summary_head: true, hand_code_spans: 4, summary_segments: 4, hand_code_blend: true, output_smoothing: 3, timing_bins: 10, timing_temperature: 0.0, skip_connection: true, skip_detail_scale: 0.3, latent_dim: 128, num_layers: 3, num_heads: 4, ff_dim: 256, dropout: 0.0}
   blender: {latent_dim: 128, num_layers: 4, num_heads: 4, ff_dim: 256, dropout: 0.1, residual: text}
   diffusion: {num_train_timesteps: 1000, beta_schedule: squaredcos_cap_v2}
   text_encoder: {name: minilm}
@@ -53,8 +58,8 @@ optim:
 stage1:
   steps: 1750
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
-  velocity_loss: 1.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
-  acceleration_loss: 1.0        # the same on second differences
+  velocity_loss: 2.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
+  acceleration_loss: 2.0        # the same on second differences
   timing_loss: 1.0              # the timing head's cross-entropy (model.text_denoiser.timing_bins)
 stage2:
   steps: 600
