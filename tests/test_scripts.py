@@ -316,6 +316,58 @@ def test_compare_gates_refuses_files_of_different_requests(load_script, tmp_path
         load_script("compare_gates").main([str(baseline), str(tmp_path / "bad.json")])
 
 
+def _protocol_file(path: Path, r_at_3: list[float], config: dict | None = None) -> Path:
+    """Write a protocol JSON whose blended row scored ``r_at_3`` in its replications."""
+    values = [{"both2hands": {"r_precision_top3": v, "fid": 1 - v}} for v in r_at_3]
+    document = {
+        "rows": {},
+        "config": config or {"split": "test", "seed": 0},
+        "provenance": {"data": {"sha256": "abc"}},
+        "replication_values": values,
+    }
+    path.write_text(json.dumps(document))
+    return path
+
+
+def test_compare_protocols_pairs_the_replications_with_the_student_interval(
+    load_script, capsys, tmp_path
+) -> None:
+    baseline = _protocol_file(tmp_path / "a.json", [0.70, 0.80, 0.75])
+    candidate = _protocol_file(tmp_path / "b.json", [0.76, 0.84, 0.83])
+    out = tmp_path / "cmp.json"
+    argv = [str(baseline), str(candidate), "--metrics", "r_precision_top3", "fid"]
+    load_script("compare_protocols").main([*argv, "--out", str(out)])
+    lines = capsys.readouterr().out.splitlines()
+    figures = json.loads(out.read_text())
+    # differences 0.06, 0.04, 0.08: mean 0.06, sd 0.02, t(2) = 4.303 times 0.02 / sqrt(3)
+    top3 = figures["r_precision_top3"]
+    assert top3["n"] == 3 and top3["difference"] == pytest.approx(0.06)
+    assert top3["baseline"] == pytest.approx(0.75) and top3["candidate"] == pytest.approx(0.81)
+    assert top3["interval"] == pytest.approx(4.302653 * 0.02 / math.sqrt(3))
+    assert figures["fid"]["difference"] == pytest.approx(-0.06)
+    assert "r_precision_top3: n=3 0.750 -> 0.810, paired +0.060 ± 0.050 (higher beyond noise)" in (
+        lines
+    )
+    assert "fid: n=3 0.250 -> 0.190, paired -0.060 ± 0.050 (lower beyond noise)" in lines
+
+
+def test_compare_protocols_refuses_runs_of_other_settings_or_without_replications(
+    load_script, tmp_path
+) -> None:
+    baseline = _protocol_file(tmp_path / "a.json", [0.7, 0.8])
+    other = _protocol_file(tmp_path / "b.json", [0.7, 0.8], {"split": "val", "seed": 0})
+    script = load_script("compare_protocols")
+    with pytest.raises(SystemExit, match=r"different settings \(split\)"):
+        script.main([str(baseline), str(other)])
+    old = json.loads(baseline.read_text())
+    del old["replication_values"]
+    (tmp_path / "old.json").write_text(json.dumps(old))
+    with pytest.raises(SystemExit, match=r"old\.json: has no 'replication_values'"):
+        script.main([str(baseline), str(tmp_path / "old.json")])
+    with pytest.raises(SystemExit, match="row 'text_branch' or metric 'fid' is missing"):
+        script.main([str(baseline), str(baseline), "--row", "text_branch", "--metrics", "fid"])
+
+
 def test_denoiser_noise_levels_prints_each_step_and_the_inputs_hand_computed_error(
     load_script, capsys, tmp_path, tiny_synthetic, tiny_model_writer
 ) -> None:

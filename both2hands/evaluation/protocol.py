@@ -734,6 +734,7 @@ def run_protocol(
             "seconds": round(time.perf_counter() - started, 1),
             "setup_seconds": round(setup_seconds, 1),
             "replication_seconds": replication_seconds,
+            "replication_values": values,
             "resumed_replications": resumed,
             "threads": torch.get_num_threads(),
             "processes": state.num_processes,

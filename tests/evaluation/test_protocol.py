@@ -136,6 +136,15 @@ def test_results_record_the_time_of_each_replication(result) -> None:
     _, document, _ = result
     assert len(document["replication_seconds"]) == 2
     assert all(seconds >= 0 for seconds in document["replication_seconds"])
+    # Each replication's own scores, whose mean is the table's (scripts/compare_protocols.py
+    # pairs two runs by them).
+    values = document["replication_values"]
+    assert len(values) == 2
+    for row in ("both2hands", "text_branch", "real"):
+        for metric in ("r_precision_top3", "fid"):
+            assert document["rows"][row][metric]["mean"] == pytest.approx(
+                (values[0][row][metric] + values[1][row][metric]) / 2
+            )
     assert 0 <= document["setup_seconds"] <= document["seconds"]
     assert document["threads"] >= 1
 
