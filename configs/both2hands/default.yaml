@@ -28,7 +28,8 @@
 # between the quarters' centres (hand_code_blend) and added to that hand's tokens, and the summary
 # head predicts each quarter's mean from its code (summary_segments), so that the first shape of
 # a transition reaches the first frames from the words; stage one's velocity and acceleration
-# terms are doubled so that such a transition is made at the data's speed.
+# terms are doubled so that such a transition is made at the data's speed. Stage one trains
+# 3,500 steps, twice the recipe before it (experiments/default_span_blend_temporal2.yaml).
 # What each choice measured:
 # docs/results.md; how it departs from the paper: docs/paper-vs-code.md. Variants start from
 # this file (base:).
@@ -56,7 +57,7 @@ optim:
   ema_decay: 0.995
   warmup_steps: 200
 stage1:
-  steps: 1750
+  steps: 3500
   summary_loss: 1.0             # weight of the summary head's loss (model.text_denoiser.summary_head)
   velocity_loss: 2.0            # x0 frame-to-frame differences against the data's (MDM's geometric losses)
   acceleration_loss: 2.0        # the same on second differences

@@ -1,8 +1,6 @@
-# The shipped recipe (../default.yaml) with stage one trained twice as long (3,500 steps instead
-# of 1,750): the shipped recipe's stage-1 loss was still falling at its last step, and its
-# training took about half of the hour the default model may take on this CPU
-# (docs/notes/experiments.md, "Stage one trained twice as long").
+# The recipe before it (default_span_blend_temporal2.yaml) with stage one trained twice as long,
+# 3,500 steps instead of 1,750 (docs/notes/experiments.md, "Stage one trained twice as long"). It
+# shipped, so it is now the default recipe itself (../default.yaml, whose stage one is 3,500
+# steps); this file is kept so that the notes' commands still run.
 base: ../default.yaml
-stage1:
-  steps: 3500
 output_dir: runs/default_stage1_3500
